@@ -1,0 +1,162 @@
+//! What a model author writes: a plain struct implementing [`Model`], and one
+//! static table of [`Var`]s that binds each variable's metadata to its storage.
+
+use model_description::{ModelInfo, Structure, VarMeta};
+
+/// How the ABI reads and writes one variable of model `M`.
+pub enum Access<M> {
+    Real(fn(&M) -> f64, Option<fn(&mut M, f64)>),
+    Integer(fn(&M) -> i32, Option<fn(&mut M, i32)>),
+    Boolean(fn(&M) -> bool, Option<fn(&mut M, bool)>),
+}
+
+/// One row of a model's variable table: metadata plus accessors.
+pub struct Var<M: 'static> {
+    pub meta: VarMeta,
+    pub access: Access<M>,
+}
+
+impl<M> Var<M> {
+    pub const fn new(meta: VarMeta, access: Access<M>) -> Self {
+        Var { meta, access }
+    }
+}
+
+/// `rw!(field.path)`: read/write access to a Real field of the model.
+#[macro_export]
+macro_rules! real_rw {
+    ($($f:ident).+) => {
+        $crate::Access::Real(|m| m.$($f).+, Some(|m, v| m.$($f).+ = v))
+    };
+}
+
+/// `ro!(|m| expr)`: read-only Real computed from the model.
+#[macro_export]
+macro_rules! real_ro {
+    ($get:expr) => {
+        $crate::Access::Real($get, None)
+    };
+}
+
+#[macro_export]
+macro_rules! int_rw {
+    ($($f:ident).+) => {
+        $crate::Access::Integer(|m| m.$($f).+, Some(|m, v| m.$($f).+ = v))
+    };
+}
+
+#[macro_export]
+macro_rules! bool_rw {
+    ($($f:ident).+) => {
+        $crate::Access::Boolean(|m| m.$($f).+, Some(|m, v| m.$($f).+ = v))
+    };
+}
+
+/// A fixed-capacity record of model events (branch switches, slack), filled inside
+/// doStep without allocating and logged by the ABI afterwards, only when the
+/// model's event category is enabled.
+pub struct Events {
+    enabled: bool,
+    len: usize,
+    dropped: u32,
+    buf: [(f64, &'static str, f64); Events::CAPACITY],
+}
+
+impl Events {
+    pub const CAPACITY: usize = 32;
+
+    pub fn new() -> Self {
+        Events {
+            enabled: false,
+            len: 0,
+            dropped: 0,
+            buf: [(0.0, "", 0.0); Self::CAPACITY],
+        }
+    }
+    #[inline]
+    pub fn enabled(&self) -> bool {
+        self.enabled
+    }
+    pub fn set_enabled(&mut self, on: bool) {
+        self.enabled = on;
+    }
+    /// Record `what` at time `t` with one number. No-op unless enabled.
+    #[inline]
+    pub fn push(&mut self, t: f64, what: &'static str, value: f64) {
+        if !self.enabled {
+            return;
+        }
+        if self.len < Self::CAPACITY {
+            self.buf[self.len] = (t, what, value);
+            self.len += 1;
+        } else {
+            self.dropped += 1;
+        }
+    }
+    pub fn drain(&mut self) -> (impl Iterator<Item = (f64, &'static str, f64)> + '_, u32) {
+        let n = self.len;
+        let d = self.dropped;
+        self.len = 0;
+        self.dropped = 0;
+        (self.buf[..n].iter().copied(), d)
+    }
+}
+
+impl Default for Events {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Visits every value that makes up a model's state (parameters, inputs, continuous
+/// and hidden states), once, in a fixed order. The serializer reads the values, the
+/// deserializer overwrites them: the field list is written once per model.
+pub trait StateVisitor {
+    fn real(&mut self, v: &mut f64);
+    fn int(&mut self, v: &mut i32);
+    fn boolean(&mut self, v: &mut bool);
+    fn reals(&mut self, vs: &mut [f64]) {
+        for v in vs {
+            self.real(v);
+        }
+    }
+}
+
+/// A model. Plain Rust: no FFI, no pointers. `Clone` must be a plain copy of data
+/// (no heap), because FMU states and refused-call rollbacks clone it.
+pub trait Model: Clone + Default + Send + 'static {
+    const INFO: ModelInfo;
+    const STRUCTURE: Structure;
+
+    /// The variable table: the single source of the XML, the value references and
+    /// the getters/setters.
+    fn variables() -> &'static [Var<Self>];
+
+    /// Check the whole parameter set (and inputs where they matter). The message names
+    /// the parameter, its value and the rule it breaks.
+    fn validate(&self) -> Result<(), String>;
+
+    /// Compute calculated parameters and the initial state from the parameters and
+    /// the current inputs. Called while in initialization mode (for fmi2GetXXX) and
+    /// when it ends, after `validate` succeeded there.
+    fn initialize(&mut self);
+
+    /// A tunable parameter changed in step mode and the new set passed `validate`.
+    fn tunables_changed(&mut self) {}
+
+    /// Refuse a communication step size the model cannot take (after the ABI checked
+    /// that `h` is finite and positive).
+    fn check_step_size(&self, _h: f64) -> Result<(), String> {
+        Ok(())
+    }
+
+    /// Advance from `t` to `t + h` with the inputs held. Must not allocate, lock or
+    /// do I/O. An `Err` (e.g. a non-finite state) puts the instance in the error state.
+    fn do_step(&mut self, t: f64, h: f64, events: &mut Events) -> Result<(), &'static str>;
+
+    /// List every state value, in a fixed order.
+    fn visit_state(&mut self, v: &mut dyn StateVisitor);
+
+    /// After a state was deserialized: re-derive cached values and check consistency.
+    fn restored(&mut self) -> Result<(), String>;
+}

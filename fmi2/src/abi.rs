@@ -121,6 +121,7 @@ pub fn get_version() -> *const c_char {
 
 /// fmi2Instantiate. Returns NULL (with the reason logged when a logger was given) for
 /// Model Exchange, a wrong GUID or missing arguments.
+#[allow(clippy::too_many_arguments)] // fmi2Instantiate's seven C arguments plus the GUID
 pub unsafe fn instantiate<M: Model>(
     guid: &'static str,
     name: FmiString,

@@ -25,8 +25,8 @@ impl<M> Var<M> {
 /// `rw!(field.path)`: read/write access to a Real field of the model.
 #[macro_export]
 macro_rules! real_rw {
-    ($($f:ident).+) => {
-        $crate::Access::Real(|m| m.$($f).+, Some(|m, v| m.$($f).+ = v))
+    ($($f:tt)+) => {
+        $crate::Access::Real(|m| m.$($f)+, Some(|m, v| m.$($f)+ = v))
     };
 }
 
@@ -40,15 +40,15 @@ macro_rules! real_ro {
 
 #[macro_export]
 macro_rules! int_rw {
-    ($($f:ident).+) => {
-        $crate::Access::Integer(|m| m.$($f).+, Some(|m, v| m.$($f).+ = v))
+    ($($f:tt)+) => {
+        $crate::Access::Integer(|m| m.$($f)+, Some(|m, v| m.$($f)+ = v))
     };
 }
 
 #[macro_export]
 macro_rules! bool_rw {
-    ($($f:ident).+) => {
-        $crate::Access::Boolean(|m| m.$($f).+, Some(|m, v| m.$($f).+ = v))
+    ($($f:tt)+) => {
+        $crate::Access::Boolean(|m| m.$($f)+, Some(|m, v| m.$($f)+ = v))
     };
 }
 

@@ -438,7 +438,7 @@ impl Model for SmaFingerPlant {
         let inputs = [self.current, self.load_mass, self.slack]
             .iter()
             .all(|v| v.is_finite());
-        if !(finite && inputs) || !(0.0..=1.0).contains(&self.plant.x[3]) {
+        if !(finite && inputs && (0.0..=1.0).contains(&self.plant.x[3])) {
             return Err("a state, memory or input value is non-finite or out of range".into());
         }
         Ok(())

@@ -1,0 +1,388 @@
+//! ANFTSMC with the variable-gain ESO, and ESMC with the linear ESO (MODEL_SPEC §4),
+//! in plain Rust. Every quantity here is in degrees (deg, deg/s, deg/s², deg/s³):
+//! the fractional powers make the law unit-dependent (§4.1).
+
+/// Controller kind (Integer parameter `kind`).
+pub const KIND_ANFTSMC: i32 = 0;
+pub const KIND_ESMC: i32 = 1;
+/// Reading of sat() (Integer parameter `sat_reading`).
+pub const SAT_PRODUCT: i32 = 0;
+pub const SAT_EXPONENT: i32 = 1;
+/// Source of eθ (Integer parameter `etheta_source`).
+pub const ETHETA_MEASUREMENT: i32 = 0;
+pub const ETHETA_OBSERVER: i32 = 1;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gains {
+    pub kind: i32,
+    pub use_prefilter: bool,
+    pub sat_reading: i32,
+    pub etheta_source: i32,
+    pub ts: f64,
+    pub alpha: [f64; 4],
+    pub omega: f64,
+    pub eps_a: f64,
+    pub g_hat: f64,
+    pub beta1: f64,
+    pub beta2: f64,
+    pub beta3: f64,
+    pub k1: f64,
+    pub k2: f64,
+    pub k3: f64,
+    pub l1: f64,
+    pub l2: f64,
+    pub l3: f64,
+    pub c1: f64,
+    pub psi: f64,
+    pub s_delta: f64,
+    pub ea_min: f64,
+    pub omega_r: f64,
+    pub k_esmc: f64,
+    pub u_min: f64,
+    pub u_max: f64,
+}
+
+impl Default for Gains {
+    /// The spec's defaults (§4.3–§4.6, §4.10).
+    fn default() -> Self {
+        Gains {
+            kind: KIND_ANFTSMC,
+            use_prefilter: true,
+            sat_reading: SAT_PRODUCT,
+            etheta_source: ETHETA_MEASUREMENT,
+            ts: 0.005,
+            alpha: [4.0, 6.0, 4.0, 1.0],
+            omega: 0.4,
+            eps_a: 0.1,
+            g_hat: 4000.0,
+            beta1: 2.8,
+            beta2: 2.15,
+            beta3: 1.4,
+            k1: 1.0,
+            k2: 1.0,
+            k3: 0.5,
+            l1: 1.0,
+            l2: 1.0,
+            l3: 0.001,
+            c1: 0.3,
+            psi: 2.0,
+            s_delta: 0.1,
+            ea_min: 1.0,
+            omega_r: 1.0,
+            k_esmc: 0.3,
+            u_min: 0.0,
+            u_max: 0.4,
+        }
+    }
+}
+
+impl Gains {
+    /// §4.11, with messages naming the parameter, its value and the rule.
+    pub fn validate(&self) -> Result<(), String> {
+        let g = self;
+        let reals = [
+            ("Ts", g.ts),
+            ("alpha1", g.alpha[0]),
+            ("alpha2", g.alpha[1]),
+            ("alpha3", g.alpha[2]),
+            ("alpha4", g.alpha[3]),
+            ("vgeso_omega", g.omega),
+            ("eps_a", g.eps_a),
+            ("g_hat", g.g_hat),
+            ("beta1", g.beta1),
+            ("beta2", g.beta2),
+            ("beta3", g.beta3),
+            ("k1", g.k1),
+            ("k2", g.k2),
+            ("k3", g.k3),
+            ("l1", g.l1),
+            ("l2", g.l2),
+            ("l3", g.l3),
+            ("c1", g.c1),
+            ("psi", g.psi),
+            ("s_delta", g.s_delta),
+            ("ea_min", g.ea_min),
+            ("omega_r", g.omega_r),
+            ("K", g.k_esmc),
+            ("u_min", g.u_min),
+            ("u_max", g.u_max),
+        ];
+        for (n, v) in reals {
+            if !v.is_finite() {
+                return Err(format!("{n} = {v}: every parameter must be finite"));
+            }
+        }
+        if !(g.beta3 > 1.0 && g.beta3 < 2.0) {
+            return Err(format!("beta3 = {}: must satisfy 1 < beta3 < 2", g.beta3));
+        }
+        if !(g.beta1 > g.beta2 && g.beta2 > g.beta3) {
+            return Err(format!(
+                "beta1 = {}, beta2 = {}, beta3 = {}: must satisfy beta1 > beta2 > beta3",
+                g.beta1, g.beta2, g.beta3
+            ));
+        }
+        let positive = [
+            ("k1", g.k1),
+            ("k2", g.k2),
+            ("k3", g.k3),
+            ("l1", g.l1),
+            ("l2", g.l2),
+            ("l3", g.l3),
+            ("c1", g.c1),
+            ("s_delta", g.s_delta),
+            ("ea_min", g.ea_min),
+            ("Ts", g.ts),
+            ("omega_r", g.omega_r),
+            ("K", g.k_esmc),
+            ("g_hat", g.g_hat),
+            ("alpha1", g.alpha[0]),
+            ("alpha2", g.alpha[1]),
+            ("alpha3", g.alpha[2]),
+            ("alpha4", g.alpha[3]),
+            ("eps_a", g.eps_a),
+        ];
+        for (n, v) in positive {
+            if v <= 0.0 {
+                return Err(format!("{n} = {v}: must be > 0"));
+            }
+        }
+        if g.c1 >= 1.0 {
+            return Err(format!("c1 = {}: must lie in (0, 1)", g.c1));
+        }
+        if g.psi < 1.0 {
+            return Err(format!("psi = {}: must be >= 1", g.psi));
+        }
+        if !(g.u_min >= 0.0 && g.u_min < g.u_max) {
+            return Err(format!(
+                "u_min = {}, u_max = {}: must satisfy 0 <= u_min < u_max",
+                g.u_min, g.u_max
+            ));
+        }
+        if g.omega < 0.0 {
+            return Err(format!("vgeso_omega = {}: must be >= 0", g.omega));
+        }
+        if g.kind != KIND_ANFTSMC && g.kind != KIND_ESMC {
+            return Err(format!(
+                "kind = {}: must be 0 (ANFTSMC) or 1 (ESMC)",
+                g.kind
+            ));
+        }
+        if g.sat_reading != SAT_PRODUCT && g.sat_reading != SAT_EXPONENT {
+            return Err(format!(
+                "sat_reading = {}: must be 0 (product) or 1 (exponent)",
+                g.sat_reading
+            ));
+        }
+        if g.etheta_source != ETHETA_MEASUREMENT && g.etheta_source != ETHETA_OBSERVER {
+            return Err(format!(
+                "etheta_source = {}: must be 0 (measurement) or 1 (observer)",
+                g.etheta_source
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// sgn with sgn(0) = 0.
+#[inline]
+pub fn sgn(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// spow(x, a) = |x|^a · sgn(x), spow(0, a) = 0.
+#[inline]
+pub fn spow(x: f64, a: f64) -> f64 {
+    if x == 0.0 {
+        0.0
+    } else {
+        x.abs().powf(a) * sgn(x)
+    }
+}
+
+/// sat() of eq. (24), product reading (default) or exponent reading with the
+/// overflow cap of §4.12; continuous at |s| = sδ thanks to the division by tanh(1).
+#[inline]
+pub fn sat(s: f64, psi: f64, s_delta: f64, reading: i32) -> f64 {
+    let a = s.abs();
+    let mag = if reading == SAT_EXPONENT {
+        (a * (a + psi).ln()).min(30.0).exp()
+    } else {
+        (a + psi) * a
+    };
+    if a > s_delta {
+        mag * sgn(s)
+    } else {
+        mag * (s / s_delta).tanh() / 1f64.tanh()
+    }
+}
+
+/// The reference tuple (θd, θ̇d, θ̈d, θ⃛d) used by the law.
+pub type RefTuple = [f64; 4];
+
+/// The parts of the last control computation, for the diagnostic outputs.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Diag {
+    pub s: f64,
+    pub e_theta: f64,
+    pub e_omega: f64,
+    pub e_a: f64,
+    pub u_eq: f64,
+    pub u_sw: f64,
+    pub u_d: f64,
+    pub u_raw: f64,
+    pub gain: f64,
+    pub reference: RefTuple,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Controller {
+    pub g: Gains,
+    /// Observer state x̂ = [θ̂1, θ̂2, θ̂3, θ̂4].
+    pub xhat: [f64; 4],
+    /// Pre-filter state z = [θd, θ̇d, θ̈d].
+    pub z: [f64; 3],
+    /// Applied (saturated) output u_k.
+    pub u: f64,
+    /// Latest measurement y_k.
+    pub y_last: f64,
+    pub diag: Diag,
+}
+
+impl Controller {
+    pub fn new(g: Gains) -> Self {
+        Controller {
+            g,
+            xhat: [0.0; 4],
+            z: [0.0; 3],
+            u: 0.0,
+            y_last: 0.0,
+            diag: Diag::default(),
+        }
+    }
+
+    fn vgeso(&self) -> bool {
+        self.g.kind == KIND_ANFTSMC
+    }
+
+    /// The observer's gain g(e1): VGESO exp(ω / (1 + (e1/εa)²)), LESO 1.
+    #[inline]
+    pub fn observer_gain(&self, e1: f64) -> f64 {
+        if self.vgeso() {
+            let q = e1 / self.g.eps_a;
+            (self.g.omega / (1.0 + q * q)).exp()
+        } else {
+            1.0
+        }
+    }
+
+    #[inline]
+    fn jerk(&self, z: &[f64; 3], r: f64) -> f64 {
+        let w = self.g.omega_r;
+        w * w * w * (r - z[0]) - 3.0 * w * w * z[1] - 3.0 * w * z[2]
+    }
+
+    /// §4.8: initialise from the first measurement y0 (and, in bypass mode, the
+    /// reference tuple at t0); computes u_0.
+    pub fn init(&mut self, y0: f64, bypass: RefTuple) {
+        self.xhat = [y0, 0.0, 0.0, 0.0];
+        self.y_last = y0;
+        self.diag.gain = self.observer_gain(0.0);
+        let reference = if self.g.use_prefilter {
+            self.z = [y0, 0.0, 0.0];
+            [y0, 0.0, 0.0, self.jerk(&self.z, y0)]
+        } else {
+            self.z = [0.0; 3];
+            bypass
+        };
+        self.law(reference);
+    }
+
+    /// §4.9: one 5 ms sample with measurement y_k, set point r_k and (bypass) the
+    /// reference tuple at t_k. Updates u to u_{k+1}.
+    #[inline]
+    pub fn step(&mut self, y: f64, r: f64, bypass: RefTuple) {
+        // 1. Observer (forward Euler, all right-hand sides from the old x̂, fed the applied u_k).
+        let g = &self.g;
+        let x = self.xhat;
+        let e1 = x[0] - y;
+        let gain = self.observer_gain(e1);
+        let ea = g.eps_a;
+        let ge = gain * e1;
+        self.xhat = [
+            x[0] + g.ts * (x[1] - (g.alpha[0] / ea) * ge),
+            x[1] + g.ts * (x[2] - (g.alpha[1] / (ea * ea)) * ge),
+            x[2] + g.ts * (x[3] + g.g_hat * self.u - (g.alpha[2] / (ea * ea * ea)) * ge),
+            x[3] + g.ts * (-(g.alpha[3] / (ea * ea * ea * ea)) * ge),
+        ];
+        self.diag.gain = gain;
+        self.y_last = y;
+        // 2. Reference.
+        let reference = if self.g.use_prefilter {
+            let z = self.z;
+            let zn = [
+                z[0] + self.g.ts * z[1],
+                z[1] + self.g.ts * z[2],
+                z[2] + self.g.ts * self.jerk(&z, r),
+            ];
+            self.z = zn;
+            [zn[0], zn[1], zn[2], self.jerk(&zn, r)]
+        } else {
+            bypass
+        };
+        // 3. Law; 4. output.
+        self.law(reference);
+    }
+
+    /// §4.5 (ANFTSMC) or §4.6 (ESMC): sets u and the diagnostics.
+    #[inline]
+    fn law(&mut self, reference: RefTuple) {
+        let g = &self.g;
+        let [td, td1, td2, td3] = reference;
+        let theta = if g.etheta_source == ETHETA_MEASUREMENT {
+            self.y_last
+        } else {
+            self.xhat[0]
+        };
+        let e_theta = theta - td;
+        let e_omega = self.xhat[1] - td1;
+        let e_a = self.xhat[2] - td2;
+        let s = e_theta
+            + g.k1 * spow(e_theta, g.beta1)
+            + g.k2 * spow(e_omega, g.beta2)
+            + g.k3 * spow(e_a, g.beta3);
+        let a = (1.0 + g.k1 * g.beta1 * e_theta.abs().powf(g.beta1 - 1.0)) * e_omega
+            + g.k2 * g.beta2 * e_omega.abs().powf(g.beta2 - 1.0) * e_a;
+        let inv = 1.0 / g.g_hat;
+        let u_eq =
+            inv * (-e_a.abs().max(g.ea_min).powf(1.0 - g.beta3) / (g.k3 * g.beta3) * a + td3);
+        let u_sw = if g.kind == KIND_ANFTSMC {
+            -inv * (g.l1 * spow(s, g.c1)
+                + g.l2 * s
+                + g.l3 * sat(s, g.psi, g.s_delta, g.sat_reading))
+        } else {
+            -inv * (g.k_esmc * sgn(s) + g.l2 * s)
+        };
+        let u_d = -inv * self.xhat[3];
+        let u_raw = u_eq + u_sw + u_d;
+        self.u = u_raw.clamp(g.u_min, g.u_max);
+        let gain = self.diag.gain;
+        self.diag = Diag {
+            s,
+            e_theta,
+            e_omega,
+            e_a,
+            u_eq,
+            u_sw,
+            u_d,
+            u_raw,
+            gain,
+            reference,
+        };
+    }
+}

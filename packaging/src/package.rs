@@ -1,0 +1,120 @@
+//! `smafmu build`: compile the cdylibs, ask each binary for its own modelDescription,
+//! and zip a reproducible .fmu (sorted entries, fixed timestamps, fixed permissions).
+
+use std::fs;
+use std::io::{Cursor, Write};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use zip::write::SimpleFileOptions;
+use zip::{CompressionMethod, DateTime, ZipWriter};
+
+/// One FMU of the project: its crate, its library file and its hand-written intro.
+pub struct FmuCrate {
+    pub package: &'static str,
+    pub lib_file: &'static str,
+}
+
+pub const FMUS: &[FmuCrate] = &[
+    FmuCrate {
+        package: "fmu-plant",
+        lib_file: "libfmu_plant.so",
+    },
+    FmuCrate {
+        package: "fmu-controller",
+        lib_file: "libfmu_controller.so",
+    },
+];
+
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("packaging/ is inside the workspace")
+        .to_path_buf()
+}
+
+pub fn target_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| workspace_root().join("target"))
+}
+
+/// The modelDescription.xml a built library carries (see `fmi2::export_fmu!`).
+pub fn description_of(lib: &Path) -> Result<String, String> {
+    // SAFETY: our own cdylib; loading it runs no initialisers with side effects.
+    unsafe {
+        let l = libloading::Library::new(lib)
+            .map_err(|e| format!("cannot load {}: {e}", lib.display()))?;
+        let f: libloading::Symbol<unsafe extern "C" fn() -> *const std::ffi::c_char> = l
+            .get(b"smafmu_model_description")
+            .map_err(|e| format!("{}: {e}", lib.display()))?;
+        let xml = std::ffi::CStr::from_ptr(f())
+            .to_str()
+            .map_err(|e| e.to_string())?
+            .to_owned();
+        Ok(xml)
+    }
+}
+
+fn cargo_build(release: bool) -> Result<(), String> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let mut cmd = Command::new(cargo);
+    cmd.current_dir(workspace_root()).arg("build");
+    if release {
+        cmd.arg("--release");
+    }
+    for f in FMUS {
+        cmd.args(["-p", f.package]);
+    }
+    let status = cmd.status().map_err(|e| format!("cannot run cargo: {e}"))?;
+    status
+        .success()
+        .then_some(())
+        .ok_or_else(|| "cargo build of the FMU crates failed".into())
+}
+
+/// Build and package every FMU into `out`; returns the written paths.
+pub fn build_all(out: &Path) -> Result<Vec<PathBuf>, String> {
+    cargo_build(true)?;
+    fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut written = Vec::new();
+    for f in FMUS {
+        let lib = target_dir().join("release").join(f.lib_file);
+        let xml = description_of(&lib)?;
+        let md = model_description::parse(&xml)
+            .map_err(|e| format!("{}: modelDescription does not parse: {e}", f.package))?;
+        let id = md.co_simulation.model_identifier.clone();
+        let intro_path = workspace_root().join(f.package).join("doc/intro.html");
+        let intro = fs::read_to_string(&intro_path)
+            .map_err(|e| format!("{}: {e}", intro_path.display()))?;
+        let html = model_description::doc::html(&md, &intro);
+        let so = fs::read(&lib).map_err(|e| format!("{}: {e}", lib.display()))?;
+        let mut entries: Vec<(String, Vec<u8>)> = vec![
+            ("modelDescription.xml".into(), xml.into_bytes()),
+            (format!("binaries/linux64/{id}.so"), so),
+            ("documentation/index.html".into(), html.into_bytes()),
+        ];
+        let dest = out.join(format!("{id}.fmu"));
+        fs::write(&dest, zip_entries(&mut entries)?)
+            .map_err(|e| format!("{}: {e}", dest.display()))?;
+        println!("wrote {} ({})", dest.display(), md.guid);
+        written.push(dest);
+    }
+    Ok(written)
+}
+
+/// A deterministic zip: entries sorted by name, 1980-01-01 timestamps, mode 0644.
+pub fn zip_entries(entries: &mut [(String, Vec<u8>)]) -> Result<Vec<u8>, String> {
+    entries.sort_by(|a, b| a.0.cmp(&b.0));
+    let mut zw = ZipWriter::new(Cursor::new(Vec::new()));
+    let opts = SimpleFileOptions::default()
+        .compression_method(CompressionMethod::Deflated)
+        .last_modified_time(DateTime::default())
+        .unix_permissions(0o644);
+    for (name, data) in entries.iter() {
+        zw.start_file(name.as_str(), opts)
+            .map_err(|e| e.to_string())?;
+        zw.write_all(data).map_err(|e| e.to_string())?;
+    }
+    Ok(zw.finish().map_err(|e| e.to_string())?.into_inner())
+}

@@ -394,17 +394,20 @@ impl<M: Model> Instance<M> {
     /// Check one fmi2SetXXX value against the table and the state machine.
     fn check_set(&self, var: &Var<M>, value: Value, fname: &str) -> Result<(), String> {
         let m = &var.meta;
-        let who = format!("{fname}: {} (vr {})", m.name, m.vr);
+        // Formatted only on refusal: a master sets inputs every step, and that path must not allocate.
+        let who = || format!("{fname}: {} (vr {})", m.name, m.vr);
         if m.ty != value.ty() {
             return Err(format!(
-                "{who} is {}, not {}",
+                "{} is {}, not {}",
+                who(),
                 type_name(m.ty),
                 type_name(value.ty())
             ));
         }
         if !m.is_settable() {
             return Err(format!(
-                "{who} is a {} and cannot be set",
+                "{} is a {} and cannot be set",
+                who(),
                 m.causality.as_str()
             ));
         }
@@ -413,7 +416,8 @@ impl<M: Model> Instance<M> {
             && !matches!(self.phase, Phase::Instantiated | Phase::InitializationMode)
         {
             return Err(format!(
-                "{who} is a fixed parameter and can only be set before initialization ends"
+                "{} is a fixed parameter and can only be set before initialization ends",
+                who()
             ));
         }
         let x = match value {
@@ -422,16 +426,16 @@ impl<M: Model> Instance<M> {
             Value::Boolean(_) => return Ok(()),
         };
         if !x.is_finite() {
-            return Err(format!("{who} = {x}: value must be finite"));
+            return Err(format!("{} = {x}: value must be finite", who()));
         }
         if let Some(lo) = m.min {
             if x < lo {
-                return Err(format!("{who} = {x} is below its minimum {lo}"));
+                return Err(format!("{} = {x} is below its minimum {lo}", who()));
             }
         }
         if let Some(hi) = m.max {
             if x > hi {
-                return Err(format!("{who} = {x} is above its maximum {hi}"));
+                return Err(format!("{} = {x} is above its maximum {hi}", who()));
             }
         }
         Ok(())

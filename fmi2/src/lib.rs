@@ -9,6 +9,7 @@
 #![allow(clippy::missing_safety_doc)] // the safety contract of every unsafe fn is the FMI 2.0 standard's
 
 pub mod abi;
+pub mod alloc_count;
 pub mod export;
 pub mod instance;
 pub mod model;

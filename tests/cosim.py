@@ -62,4 +62,4 @@ def sinusoid(k):
     t = k * TS
     w = 2 * math.pi / 25
     return (7.5 * math.cos(w * t) + 12.5, -7.5 * w * math.sin(w * t), -7.5 * w * w * math.cos(w * t),
-            7.5 * w ** 3 * math.sin(w * t))
+            7.5 * w * w * w * math.sin(w * t))

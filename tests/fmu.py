@@ -149,9 +149,11 @@ class Instance:
         self.s.freeInstance()
 
 
+# The same operations as Rust's f64::to_degrees / to_radians, so that this master and the
+# Rust runner hand the FMUs bit-identical numbers.
 def deg(x):
-    return x * 180.0 / math.pi
+    return x * (180.0 / math.pi)
 
 
 def rad(x):
-    return x * math.pi / 180.0
+    return x * (math.pi / 180.0)

@@ -40,6 +40,8 @@ pub struct Gains {
     pub k_esmc: f64,
     pub u_min: f64,
     pub u_max: f64,
+    /// Feed the observer the input `current_applied` instead of the own output.
+    pub use_current_input: bool,
 }
 
 impl Default for Gains {
@@ -72,6 +74,7 @@ impl Default for Gains {
             k_esmc: 0.3,
             u_min: 0.0,
             u_max: 0.4,
+            use_current_input: false,
         }
     }
 }
@@ -307,6 +310,13 @@ impl Controller {
     /// reference tuple at t_k. Updates u to u_{k+1}.
     #[inline]
     pub fn step(&mut self, y: f64, r: f64, bypass: RefTuple) {
+        self.step_applied(y, r, bypass, self.u)
+    }
+
+    /// As `step`, with the observer fed `u_applied` (the current actually applied on
+    /// [t_k, t_k + Ts)) instead of the controller's own output u_k.
+    #[inline]
+    pub fn step_applied(&mut self, y: f64, r: f64, bypass: RefTuple, u_applied: f64) {
         // 1. Observer (forward Euler, all right-hand sides from the old x̂, fed the applied u_k).
         let g = &self.g;
         let x = self.xhat;
@@ -317,7 +327,7 @@ impl Controller {
         self.xhat = [
             x[0] + g.ts * (x[1] - (g.alpha[0] / ea) * ge),
             x[1] + g.ts * (x[2] - (g.alpha[1] / (ea * ea)) * ge),
-            x[2] + g.ts * (x[3] + g.g_hat * self.u - (g.alpha[2] / (ea * ea * ea)) * ge),
+            x[2] + g.ts * (x[3] + g.g_hat * u_applied - (g.alpha[2] / (ea * ea * ea)) * ge),
             x[3] + g.ts * (-(g.alpha[3] / (ea * ea * ea * ea)) * ge),
         ];
         self.diag.gain = gain;

@@ -21,6 +21,7 @@ pub struct AnftsmcController {
     pub dtheta_ref: f64,
     pub ddtheta_ref: f64,
     pub dddtheta_ref: f64,
+    pub current_applied: f64,
     /// -1 at u_min, 0 inside, +1 at u_max after the last sample (for event logging).
     pub last_sat: i32,
 }
@@ -34,6 +35,7 @@ impl Default for AnftsmcController {
             dtheta_ref: 0.0,
             ddtheta_ref: 0.0,
             dddtheta_ref: 0.0,
+            current_applied: 0.0,
             last_sat: 0,
         }
     }
@@ -229,6 +231,13 @@ pub static VARIABLES: &[Var<AnftsmcController>] = &[
             .units("rad/s3", "deg/s3"),
         real_rw!(dddtheta_ref),
     ),
+    Var::new(
+        VarMeta::real(25, "current_applied", "Current actually applied over the last step; fed to the observer \
+             only when use_current_input = true (e.g. a driver with its own limits, or an open-loop observer test)")
+        .input(0.0)
+        .unit("A"),
+        real_rw!(current_applied),
+    ),
     // Structural parameters (fixed).
     Var::new(
         VarMeta::integer(100, "kind", "Controller: 0 = ANFTSMC with VGESO (paper), 1 = ESMC with LESO (comparison)")
@@ -259,6 +268,12 @@ pub static VARIABLES: &[Var<AnftsmcController>] = &[
             .parameter(0.005)
             .units("s", "ms"),
         real_rw!(c.g.ts),
+    ),
+    Var::new(
+        VarMeta::boolean(105, "use_current_input", "false: the observer is fed the controller's own saturated output \
+             (standard ESO anti-windup); true: it is fed the input current_applied")
+        .parameter(0.0),
+        bool_rw!(c.g.use_current_input),
     ),
     // Gains (tunable: a change takes effect at the next sample).
     Var::new(gain(110, "alpha1", "Observer gain alpha1 [paper]", 4.0), real_rw!(c.g.alpha[0])),
@@ -363,7 +378,12 @@ impl Model for AnftsmcController {
         let r = self.theta_ref.to_degrees();
         let bypass = self.bypass();
         for j in 0..n {
-            self.c.step(y, r, bypass);
+            let u_obs = if self.c.g.use_current_input {
+                self.current_applied
+            } else {
+                self.c.u
+            };
+            self.c.step_applied(y, r, bypass, u_obs);
             let sat = self.saturation();
             if sat != self.last_sat && events.enabled() {
                 let what = match sat {
@@ -388,6 +408,7 @@ impl Model for AnftsmcController {
         v.boolean(&mut g.use_prefilter);
         v.int(&mut g.sat_reading);
         v.int(&mut g.etheta_source);
+        v.boolean(&mut g.use_current_input);
         v.real(&mut g.ts);
         v.reals(&mut g.alpha);
         for x in [

@@ -89,6 +89,14 @@ pub struct Derived {
     pub a_a: f64,
     pub a_m: f64,
     pub delta_pre: f64,
+    // Constant subexpressions of §3.5–§3.7, computed once (the same operations, so the
+    // same bits, as evaluating them inside every right-hand side).
+    pub m_cp: f64,
+    pub h_ac: f64,
+    pub xi_t_a: f64,
+    pub e_ca: f64,
+    pub xi_t_m: f64,
+    pub e_cm: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -264,6 +272,12 @@ impl Params {
             a_a: PI / (self.af - self.a_s),
             a_m: PI / (self.ms - self.mf),
             delta_pre: 0.0,
+            m_cp: self.rho * area * self.cp,
+            h_ac: self.h * (PI * self.d),
+            xi_t_a: 1.0 - self.theta_t / self.ca,
+            e_ca: self.e / self.ca,
+            xi_t_m: 1.0 - self.theta_t / self.cm,
+            e_cm: self.e / self.cm,
         };
         // §3.4: the offset that makes θ0 the static rest angle at R = 1, T = Ta, no load.
         let tau_l0 = self.load_torque(self.theta0, 0.0);
@@ -274,8 +288,9 @@ impl Params {
     /// τ_l of §3.6.
     #[inline]
     pub fn load_torque(&self, theta: f64, m_l: f64) -> f64 {
-        ((self.f_l0 + self.k_s * self.r_l * theta.sin()) * self.r_l + m_l * self.g * self.l_m)
-            * theta.cos()
+        // one sincos call: the trigonometry dominates the cost of a right-hand side
+        let (s, c) = theta.sin_cos();
+        ((self.f_l0 + self.k_s * self.r_l * s) * self.r_l + m_l * self.g * self.l_m) * c
     }
 }
 
@@ -328,7 +343,7 @@ impl Plant {
     #[inline]
     fn t_dot(&self, x: &State, i: f64) -> f64 {
         let p = &self.p;
-        (i * i * p.rc - p.h * self.d.surface * (x[0] - p.ta)) / (self.d.mass * p.cp)
+        (i * i * p.rc - self.d.h_ac * (x[0] - p.ta)) / self.d.m_cp
     }
 
     /// σ, taut and the explicit driving rates ξA, ξM at x (§3.3, §3.7).
@@ -341,8 +356,8 @@ impl Plant {
         let sigma = sigma_trial.max(0.0);
         let (xi_a, xi_m) = if taut {
             (
-                (1.0 - p.theta_t / p.ca) * t_dot - (p.e / p.ca) * eps_dot,
-                (1.0 - p.theta_t / p.cm) * t_dot - (p.e / p.cm) * eps_dot,
+                self.d.xi_t_a * t_dot - self.d.e_ca * eps_dot,
+                self.d.xi_t_m * t_dot - self.d.e_cm * eps_dot,
             )
         } else {
             (t_dot, t_dot)

@@ -1,29 +1,94 @@
-//! smafmu: build and package the SMA finger FMUs (and, later, co-simulate them).
+//! smafmu: build and package the SMA finger FMUs, and co-simulate them through their
+//! FMI 2.0 C API to reproduce the paper's experiments.
 
-mod package;
+use packaging::{bench, experiments, package};
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-const USAGE: &str = "usage: smafmu build [--out DIR]   build both FMUs into DIR (default dist/)";
+const USAGE: &str = "usage:
+  smafmu build [--out DIR]                 build both FMUs into DIR (default dist/)
+  smafmu run [--dist DIR] [--experiments DIR] [--out DIR] [--no-plots]
+                                           co-simulate every experiment file, write CSVs, plots, REPORT.md
+  smafmu all                               build, then run (the README's main command)
+  smafmu bench [--dist DIR]                time the exported C functions of the packaged FMUs";
+
+struct Opts {
+    dist: PathBuf,
+    experiments: PathBuf,
+    out: Option<PathBuf>,
+    plots: bool,
+}
+
+fn parse(args: &[String]) -> Result<Opts, String> {
+    let root = package::workspace_root();
+    let mut o = Opts {
+        dist: root.join("dist"),
+        experiments: root.join("packaging/experiments"),
+        out: None,
+        plots: true,
+    };
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        let mut val = || {
+            it.next()
+                .map(PathBuf::from)
+                .ok_or_else(|| format!("{a} needs a directory"))
+        };
+        match a.as_str() {
+            "--dist" => o.dist = val()?,
+            "--experiments" => o.experiments = val()?,
+            "--out" => o.out = Some(val()?),
+            "--no-plots" => o.plots = false,
+            other => return Err(format!("unknown option {other}\n{USAGE}")),
+        }
+    }
+    Ok(o)
+}
+
+fn run(o: &Opts) -> Result<(), String> {
+    let out = o
+        .out
+        .clone()
+        .unwrap_or_else(|| package::workspace_root().join("results"));
+    let suite = experiments::run_all(&o.dist, &o.experiments, &out, o.plots)?;
+    let work = out.join(".fmu");
+    let ctrl =
+        experiments::parameter_table(&o.dist.join("AnftsmcController.fmu"), &work.join("params"))?;
+    let plant =
+        experiments::parameter_table(&o.dist.join("SmaFingerPlant.fmu"), &work.join("params"))?;
+    let version = format!("smafmu {}", env!("CARGO_PKG_VERSION"));
+    let report = experiments::report(&suite, &version, &ctrl, &plant);
+    std::fs::write(out.join("REPORT.md"), report).map_err(|e| e.to_string())?;
+    let _ = std::fs::remove_dir_all(&work);
+    println!(
+        "ran {} experiments ({} closed-loop macro steps) in {:.2} s; wrote {}",
+        suite.outcomes.len(),
+        suite.loop_steps,
+        suite.wall_s,
+        out.join("REPORT.md").display()
+    );
+    Ok(())
+}
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let mut out = package::workspace_root().join("dist");
-    let mut it = args.iter().skip(1);
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--out" => match it.next() {
-                Some(d) => out = PathBuf::from(d),
-                None => return fail("--out needs a directory"),
-            },
-            other => return fail(&format!("unknown option {other}\n{USAGE}")),
-        }
-    }
-    let result = match args.first().map(String::as_str) {
-        Some("build") => package::build_all(&out).map(|_| ()),
-        _ => Err(USAGE.to_string()),
+    let (cmd, rest) = match args.split_first() {
+        Some((c, r)) => (c.as_str(), r),
+        None => return fail(USAGE),
     };
+    let result = parse(rest).and_then(|o| match cmd {
+        "build" => package::build_all(o.out.as_deref().unwrap_or(&o.dist)).map(|_| ()),
+        "run" => run(&o),
+        "all" => package::build_all(&o.dist).and_then(|_| run(&o)),
+        "bench" => {
+            let work = std::env::temp_dir().join(format!("smafmu-bench-{}", std::process::id()));
+            let r = bench::run(&o.dist, &work).map(|f| bench::print(&f));
+            let _ = std::fs::remove_dir_all(&work);
+            r
+        }
+        _ => Err(USAGE.to_string()),
+    });
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => fail(&e),

@@ -1,0 +1,375 @@
+//! A small FMI 2.0 Co-Simulation importer: unzip a .fmu, read its modelDescription,
+//! load its shared library, and call the C API the way an FMI tool does. Variables are
+//! found by name in the modelDescription, never by hard-coded value reference.
+//!
+//! Why not the `fmi` crate: its FMI 2 import pulls generated bindings, a schema crate
+//! and URL handling for what is here about fifteen function pointers; and an importer
+//! that shares nothing with our export side but the C type definitions is a better
+//! check of the exported ABI.
+
+use std::collections::HashMap;
+use std::ffi::{c_char, c_int, c_void, CStr, CString};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::rc::Rc;
+
+use fmi2::types::{CallbackFunctions, LoggerFn, FMI2_CO_SIMULATION};
+use model_description::FmiModelDescription;
+
+type Component = *mut c_void;
+type FnInstantiate = unsafe extern "C" fn(
+    *const c_char,
+    c_int,
+    *const c_char,
+    *const c_char,
+    *const CallbackFunctions,
+    c_int,
+    c_int,
+) -> Component;
+type FnFree = unsafe extern "C" fn(Component);
+type FnSetup = unsafe extern "C" fn(Component, c_int, f64, f64, c_int, f64) -> c_int;
+type FnPlain = unsafe extern "C" fn(Component) -> c_int;
+type FnGetReal = unsafe extern "C" fn(Component, *const u32, usize, *mut f64) -> c_int;
+type FnSetReal = unsafe extern "C" fn(Component, *const u32, usize, *const f64) -> c_int;
+type FnGetInt = unsafe extern "C" fn(Component, *const u32, usize, *mut c_int) -> c_int;
+type FnSetInt = unsafe extern "C" fn(Component, *const u32, usize, *const c_int) -> c_int;
+type FnDoStep = unsafe extern "C" fn(Component, f64, f64, c_int) -> c_int;
+
+struct Api {
+    instantiate: FnInstantiate,
+    free: FnFree,
+    setup: FnSetup,
+    enter_init: FnPlain,
+    exit_init: FnPlain,
+    terminate: FnPlain,
+    reset: FnPlain,
+    get_real: FnGetReal,
+    set_real: FnSetReal,
+    get_integer: FnGetInt,
+    set_integer: FnSetInt,
+    get_boolean: FnGetInt,
+    set_boolean: FnSetInt,
+    do_step: FnDoStep,
+}
+
+/// Where a variable lives: its value reference and FMI type.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VarRef {
+    Real(u32),
+    Integer(u32),
+    Boolean(u32),
+}
+
+/// A loaded FMU (one shared library, any number of instances).
+pub struct Fmu {
+    pub md: FmiModelDescription,
+    pub dir: PathBuf,
+    vars: HashMap<String, VarRef>,
+    api: Api,
+    _lib: libloading::Library,
+}
+
+/// Messages from the FMU go to stderr (errors) and nowhere else.
+///
+/// The FMI logger is C-variadic; Rust cannot define one, but our fixed five
+/// arguments are passed identically on the platforms we target (the FMUs here send no
+/// variadic arguments: their messages are pre-formatted with `%` escaped).
+unsafe extern "C" fn logger(
+    _env: *mut c_void,
+    name: *const c_char,
+    status: c_int,
+    category: *const c_char,
+    message: *const c_char,
+) {
+    let s = |p: *const c_char| {
+        if p.is_null() {
+            "".into()
+        } else {
+            CStr::from_ptr(p).to_string_lossy()
+        }
+    };
+    if status >= 2 {
+        eprintln!(
+            "[{}] {} {}: {}",
+            status,
+            s(name),
+            s(category),
+            s(message).replace("%%", "%")
+        );
+    }
+}
+
+fn callbacks() -> CallbackFunctions {
+    // SAFETY: see `logger`: same fixed arguments, no variadic part is read.
+    let l: LoggerFn = unsafe { std::mem::transmute::<*const (), LoggerFn>(logger as *const ()) };
+    CallbackFunctions {
+        logger: Some(l),
+        allocate_memory: None,
+        free_memory: None,
+        step_finished: None,
+        component_environment: std::ptr::null_mut(),
+    }
+}
+
+pub fn unzip(fmu: &Path, into: &Path) -> Result<(), String> {
+    let f = std::fs::File::open(fmu).map_err(|e| format!("{}: {e}", fmu.display()))?;
+    let mut z = zip::ZipArchive::new(f).map_err(|e| format!("{}: {e}", fmu.display()))?;
+    for i in 0..z.len() {
+        let mut e = z.by_index(i).map_err(|e| e.to_string())?;
+        let Some(rel) = e.enclosed_name() else {
+            continue;
+        };
+        let dest = into.join(rel);
+        if e.is_dir() {
+            std::fs::create_dir_all(&dest).map_err(|e| e.to_string())?;
+            continue;
+        }
+        if let Some(p) = dest.parent() {
+            std::fs::create_dir_all(p).map_err(|e| e.to_string())?;
+        }
+        let mut buf = Vec::new();
+        e.read_to_end(&mut buf).map_err(|e| e.to_string())?;
+        std::fs::write(&dest, buf).map_err(|e| format!("{}: {e}", dest.display()))?;
+    }
+    Ok(())
+}
+
+impl Fmu {
+    /// Unzip `fmu` below `work` and load it.
+    pub fn load(fmu: &Path, work: &Path) -> Result<Rc<Fmu>, String> {
+        let stem = fmu.file_stem().and_then(|s| s.to_str()).unwrap_or("fmu");
+        let dir = work.join(stem);
+        let _ = std::fs::remove_dir_all(&dir);
+        unzip(fmu, &dir)?;
+        let xml =
+            std::fs::read_to_string(dir.join("modelDescription.xml")).map_err(|e| e.to_string())?;
+        let md = model_description::parse(&xml).map_err(|e| format!("{}: {e}", fmu.display()))?;
+        let mut vars = HashMap::new();
+        for v in &md.model_variables.variables {
+            let r = if v.real.is_some() {
+                VarRef::Real(v.value_reference)
+            } else if v.integer.is_some() {
+                VarRef::Integer(v.value_reference)
+            } else {
+                VarRef::Boolean(v.value_reference)
+            };
+            vars.insert(v.name.clone(), r);
+        }
+        let id = &md.co_simulation.model_identifier;
+        let so = dir.join("binaries/linux64").join(format!("{id}.so"));
+        // SAFETY: loading an FMU's library is what an importer does; its symbols are
+        // the FMI 2.0 functions with the standard signatures.
+        unsafe {
+            let lib =
+                libloading::Library::new(&so).map_err(|e| format!("{}: {e}", so.display()))?;
+            macro_rules! sym {
+                ($n:literal) => {
+                    *lib.get(concat!($n, "\0").as_bytes())
+                        .map_err(|e| format!("{}: {e}", $n))?
+                };
+            }
+            let api = Api {
+                instantiate: sym!("fmi2Instantiate"),
+                free: sym!("fmi2FreeInstance"),
+                setup: sym!("fmi2SetupExperiment"),
+                enter_init: sym!("fmi2EnterInitializationMode"),
+                exit_init: sym!("fmi2ExitInitializationMode"),
+                terminate: sym!("fmi2Terminate"),
+                reset: sym!("fmi2Reset"),
+                get_real: sym!("fmi2GetReal"),
+                set_real: sym!("fmi2SetReal"),
+                get_integer: sym!("fmi2GetInteger"),
+                set_integer: sym!("fmi2SetInteger"),
+                get_boolean: sym!("fmi2GetBoolean"),
+                set_boolean: sym!("fmi2SetBoolean"),
+                do_step: sym!("fmi2DoStep"),
+            };
+            Ok(Rc::new(Fmu {
+                md,
+                dir,
+                vars,
+                api,
+                _lib: lib,
+            }))
+        }
+    }
+
+    pub fn var(&self, name: &str) -> Result<VarRef, String> {
+        self.vars
+            .get(name)
+            .copied()
+            .ok_or_else(|| format!("{} has no variable {name}", self.md.model_name))
+    }
+
+    pub fn boolean(&self, name: &str) -> Result<u32, String> {
+        match self.var(name)? {
+            VarRef::Boolean(vr) => Ok(vr),
+            _ => Err(format!("{name} is not a Boolean")),
+        }
+    }
+
+    pub fn real(&self, name: &str) -> Result<u32, String> {
+        match self.var(name)? {
+            VarRef::Real(vr) => Ok(vr),
+            _ => Err(format!("{name} is not a Real")),
+        }
+    }
+
+    pub fn guid(&self) -> &str {
+        &self.md.guid
+    }
+}
+
+/// One FMU instance.
+pub struct Slave {
+    pub fmu: Rc<Fmu>,
+    c: Component,
+    _callbacks: Box<CallbackFunctions>,
+}
+
+/// fmi2OK and fmi2Warning pass; `what` is only formatted on failure.
+fn check_with(status: c_int, what: impl FnOnce() -> String) -> Result<(), String> {
+    if status <= 1 {
+        Ok(())
+    } else {
+        Err(format!("{} returned status {status}", what()))
+    }
+}
+
+fn check(what: &str, status: c_int) -> Result<(), String> {
+    check_with(status, || what.to_owned())
+}
+
+impl Slave {
+    pub fn new(fmu: &Rc<Fmu>, name: &str) -> Result<Slave, String> {
+        let cb = Box::new(callbacks());
+        let cname = CString::new(name).map_err(|e| e.to_string())?;
+        let guid = CString::new(fmu.guid()).map_err(|e| e.to_string())?;
+        let uri = CString::new(format!("file://{}/resources", fmu.dir.display()))
+            .map_err(|e| e.to_string())?;
+        // SAFETY: all pointers are valid C strings / the callbacks outlive the instance.
+        let c = unsafe {
+            (fmu.api.instantiate)(
+                cname.as_ptr(),
+                FMI2_CO_SIMULATION,
+                guid.as_ptr(),
+                uri.as_ptr(),
+                &*cb,
+                0,
+                0,
+            )
+        };
+        if c.is_null() {
+            return Err(format!("fmi2Instantiate of {} failed", fmu.md.model_name));
+        }
+        Ok(Slave {
+            fmu: fmu.clone(),
+            c,
+            _callbacks: cb,
+        })
+    }
+
+    pub fn setup(&mut self, start: f64) -> Result<(), String> {
+        check("fmi2SetupExperiment", unsafe {
+            (self.fmu.api.setup)(self.c, 0, 0.0, start, 0, 0.0)
+        })
+    }
+    pub fn enter_init(&mut self) -> Result<(), String> {
+        check("fmi2EnterInitializationMode", unsafe {
+            (self.fmu.api.enter_init)(self.c)
+        })
+    }
+    pub fn exit_init(&mut self) -> Result<(), String> {
+        check("fmi2ExitInitializationMode", unsafe {
+            (self.fmu.api.exit_init)(self.c)
+        })
+    }
+    pub fn terminate(&mut self) -> Result<(), String> {
+        check("fmi2Terminate", unsafe { (self.fmu.api.terminate)(self.c) })
+    }
+    pub fn reset(&mut self) -> Result<(), String> {
+        check("fmi2Reset", unsafe { (self.fmu.api.reset)(self.c) })
+    }
+
+    /// Set a parameter or input by name; integers and booleans take the rounded value.
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), String> {
+        // SAFETY: one-element arrays on the stack.
+        let st = unsafe {
+            match self.fmu.var(name)? {
+                VarRef::Real(vr) => (self.fmu.api.set_real)(self.c, &vr, 1, &value),
+                VarRef::Integer(vr) => {
+                    (self.fmu.api.set_integer)(self.c, &vr, 1, &(value.round() as c_int))
+                }
+                VarRef::Boolean(vr) => {
+                    (self.fmu.api.set_boolean)(self.c, &vr, 1, &((value != 0.0) as c_int))
+                }
+            }
+        };
+        check_with(st, || {
+            format!("setting {}.{name} = {value}", self.fmu.md.model_name)
+        })
+    }
+
+    pub fn get(&self, name: &str) -> Result<f64, String> {
+        let mut out = 0.0;
+        let mut i: c_int = 0;
+        // SAFETY: one-element out-parameters on the stack.
+        let st = unsafe {
+            match self.fmu.var(name)? {
+                VarRef::Real(vr) => (self.fmu.api.get_real)(self.c, &vr, 1, &mut out),
+                VarRef::Integer(vr) => {
+                    let s = (self.fmu.api.get_integer)(self.c, &vr, 1, &mut i);
+                    out = i as f64;
+                    s
+                }
+                VarRef::Boolean(vr) => {
+                    let s = (self.fmu.api.get_boolean)(self.c, &vr, 1, &mut i);
+                    out = i as f64;
+                    s
+                }
+            }
+        };
+        if st > 1 {
+            return Err(format!(
+                "getting {}.{name} returned status {st}",
+                self.fmu.md.model_name
+            ));
+        }
+        Ok(out)
+    }
+
+    /// Hot-path access by value reference (resolved once by name with `Fmu::real`).
+    #[inline]
+    pub fn set_reals(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
+        check("fmi2SetReal", unsafe {
+            (self.fmu.api.set_real)(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr())
+        })
+    }
+    #[inline]
+    pub fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> Result<(), String> {
+        check("fmi2GetReal", unsafe {
+            (self.fmu.api.get_real)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
+        })
+    }
+    #[inline]
+    pub fn get_bool(&self, vr: u32) -> Result<bool, String> {
+        let mut v: c_int = 0;
+        check("fmi2GetBoolean", unsafe {
+            (self.fmu.api.get_boolean)(self.c, &vr, 1, &mut v)
+        })?;
+        Ok(v != 0)
+    }
+    #[inline]
+    pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), String> {
+        check("fmi2DoStep", unsafe {
+            (self.fmu.api.do_step)(self.c, t, h, 1)
+        })
+    }
+}
+
+impl Drop for Slave {
+    fn drop(&mut self) {
+        // SAFETY: c came from fmi2Instantiate of this library and is freed once.
+        unsafe { (self.fmu.api.free)(self.c) }
+    }
+}

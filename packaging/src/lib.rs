@@ -1,0 +1,11 @@
+//! The packaging tool as a library: packaging, the importer, the co-simulation runner,
+//! metrics, plots, the report, the SSP file and the benchmarks.
+
+pub mod bench;
+pub mod cosim;
+pub mod experiments;
+pub mod importer;
+pub mod metrics;
+pub mod package;
+pub mod plots;
+pub mod scenario;

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from cosim import run_loop, sinusoid
+from cosim import run_scenario, sinusoid
 from fmu import CONTROLLER, ERROR, OK, TS, Fmu, deg, rad
 
 HERE = pathlib.Path(__file__).parent
@@ -231,7 +231,7 @@ def test_refused_parameters_name_the_rule():
 
 @pytest.mark.parametrize("kind", ["ANFTSMC", "ESMC"])
 def test_closed_loop_tracks_20_deg_within_1_deg_after_15_s(kind):
-    res = run_loop(kind, int(20.0 / TS), reference=lambda k: 20.0)
+    res = run_scenario({"reference": {"kind": "constant", "deg": 20.0}, "duration_s": 20.0}, kind)
     late = res[res["time"] >= 15.0]
     err = np.max(np.abs(late["theta_deg"] - 20.0))
     print(f"{kind}: max |theta - 20 deg| over 15-20 s = {err:.4f} deg")

@@ -9,3 +9,4 @@ pub mod metrics;
 pub mod package;
 pub mod plots;
 pub mod scenario;
+pub mod ssp;

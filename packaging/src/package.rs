@@ -100,6 +100,8 @@ pub fn build_all(out: &Path) -> Result<Vec<PathBuf>, String> {
         println!("wrote {} ({})", dest.display(), md.guid);
         written.push(dest);
     }
+    let ssp = crate::ssp::write(out, &written)?;
+    written.push(ssp);
     Ok(written)
 }
 

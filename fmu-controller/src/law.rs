@@ -225,6 +225,18 @@ pub fn sat(s: f64, psi: f64, s_delta: f64, reading: i32) -> f64 {
     }
 }
 
+/// Estimates decaying at rest underflow into the subnormal range, where x86 arithmetic
+/// is ~50× slower; values below f64::MIN_POSITIVE (2.2e-308) are set to zero, no normal
+/// number is changed.
+#[inline]
+pub fn flush_subnormals(x: &mut [f64]) {
+    for v in x {
+        if v.abs() < f64::MIN_POSITIVE {
+            *v = 0.0;
+        }
+    }
+}
+
 /// The reference tuple (θd, θ̇d, θ̈d, θ⃛d) used by the law.
 pub type RefTuple = [f64; 4];
 
@@ -330,6 +342,7 @@ impl Controller {
             x[2] + g.ts * (x[3] + g.g_hat * u_applied - (g.alpha[2] / (ea * ea * ea)) * ge),
             x[3] + g.ts * (-(g.alpha[3] / (ea * ea * ea * ea)) * ge),
         ];
+        flush_subnormals(&mut self.xhat);
         self.diag.gain = gain;
         self.y_last = y;
         // 2. Reference.
@@ -341,6 +354,8 @@ impl Controller {
                 z[2] + self.g.ts * self.jerk(&z, r),
             ];
             self.z = zn;
+            flush_subnormals(&mut self.z);
+            let zn = self.z;
             [zn[0], zn[1], zn[2], self.jerk(&zn, r)]
         } else {
             bypass

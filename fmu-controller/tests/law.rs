@@ -299,3 +299,21 @@ fn validation_rules() {
         assert!(e.contains(name), "message for {name} does not name it: {e}");
     }
 }
+
+/// Estimates decaying at rest stay zero or normal (no 50x slower subnormal arithmetic).
+#[test]
+fn no_subnormal_states_at_rest() {
+    for kind in [KIND_ANFTSMC, KIND_ESMC] {
+        let mut c = Controller::new(Gains {
+            kind,
+            ..Gains::default()
+        });
+        c.init(1.0, [0.0; 4]);
+        for _ in 0..200_000 {
+            c.step(1.0, 1.0, [0.0; 4]);
+            for v in c.xhat.iter().chain(&c.z) {
+                assert!(*v == 0.0 || v.abs() >= f64::MIN_POSITIVE, "subnormal {v:e}");
+            }
+        }
+    }
+}

@@ -493,6 +493,7 @@ impl Plant {
             xn[i] = x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
         xn[3] = xn[3].clamp(0.0, 1.0);
+        flush_subnormals(&mut xn);
         self.x = xn;
         let ev = self.eval(&xn, u);
         if ev.mode != Mode::Heating {
@@ -516,6 +517,19 @@ impl Plant {
 
 /// The spec's sampling period: n_sub substeps are defined per 5 ms.
 pub const TS_REF: f64 = 0.005;
+
+/// A state decaying to rest (θ̇ → 0 with the −720 1/s damper mode) underflows into the
+/// subnormal range, where x86 arithmetic is ~50× slower: a finger at rest would cost
+/// 5.6 µs per step instead of 1 µs. Values below f64::MIN_POSITIVE (2.2e-308) are set to
+/// zero; no normal number is changed.
+#[inline]
+pub fn flush_subnormals(x: &mut [f64]) {
+    for v in x {
+        if v.abs() < f64::MIN_POSITIVE {
+            *v = 0.0;
+        }
+    }
+}
 
 #[inline]
 fn add(x: &State, h: f64, k: &State) -> State {

@@ -369,3 +369,18 @@ fn validation_rules() {
         assert!(e.contains(name), "message for {name} does not name it: {e}");
     }
 }
+
+/// A finger left at rest must not drift into subnormal numbers (50x slower arithmetic):
+/// every state value is zero or normal at every step of a 60 s run.
+#[test]
+fn no_subnormal_states_at_rest() {
+    let traj = open_loop(12000, |k| if k < 400 { 0.25 } else { 0.0 });
+    for (k, m) in traj.iter().enumerate() {
+        for v in m.plant.x {
+            assert!(
+                v == 0.0 || v.abs() >= f64::MIN_POSITIVE,
+                "subnormal {v:e} at k = {k}"
+            );
+        }
+    }
+}

@@ -15,6 +15,8 @@ pub struct Figures {
     pub controller_step_ns: f64,
     pub macro_step_ns: f64,
     pub open_loop_60s_ms: f64,
+    pub set_real_ns: f64,
+    pub lifecycle_us: f64,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -107,11 +109,27 @@ pub fn run(dist: &Path, work: &Path) -> Result<Figures, String> {
         samples.push(t0.elapsed().as_secs_f64() * 1e3);
     }
     let open_loop_60s_ms = median(samples);
+
+    // fmi2SetReal of one input, and a whole instance life cycle.
+    let mut p = ready(&plant, "bench-set")?;
+    let t0 = Instant::now();
+    for k in 0..N {
+        p.set_reals(&[cur], &[if k % 2 == 0 { 0.25 } else { 0.0 }])?;
+    }
+    let set_real_ns = t0.elapsed().as_nanos() as f64 / N as f64;
+    drop(p);
+    let t0 = Instant::now();
+    for _ in 0..200 {
+        drop(ready(&plant, "bench-life")?);
+    }
+    let lifecycle_us = t0.elapsed().as_secs_f64() * 1e6 / 200.0;
     Ok(Figures {
         plant_step_ns,
         controller_step_ns,
         macro_step_ns,
         open_loop_60s_ms,
+        set_real_ns,
+        lifecycle_us,
     })
 }
 
@@ -133,5 +151,13 @@ pub fn print(f: &Figures) {
     println!(
         "| 60 s open-loop plant run (12 000 steps, instantiate to free) | {:.2} ms |",
         f.open_loop_60s_ms
+    );
+    println!(
+        "| plant fmi2SetReal of one input | {:.0} ns |",
+        f.set_real_ns
+    );
+    println!(
+        "| plant instantiate, setup, initialize, free | {:.1} us |",
+        f.lifecycle_us
     );
 }

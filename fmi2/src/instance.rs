@@ -368,7 +368,8 @@ impl<M: Model> Instance<M> {
 
     fn refresh_init(&mut self) {
         if self.phase == Phase::InitializationMode && self.init_dirty {
-            self.model.initialize();
+            // values are reported as computed; a failure is reported when initialization ends
+            let _ = self.model.initialize();
             self.init_dirty = false;
         }
     }
@@ -521,7 +522,11 @@ impl<M: Model> Instance<M> {
                 "fmi2ExitInitializationMode: invalid parameters: {e}"
             ));
         }
-        self.model.initialize();
+        let before = self.model.clone();
+        if let Err(e) = self.model.initialize() {
+            self.model = before;
+            return self.error(&format!("fmi2ExitInitializationMode: {e}"));
+        }
         self.init_dirty = false;
         self.phase = Phase::StepComplete;
         Status::Ok

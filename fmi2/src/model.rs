@@ -138,8 +138,9 @@ pub trait Model: Clone + Default + Send + 'static {
 
     /// Compute calculated parameters and the initial state from the parameters and
     /// the current inputs. Called while in initialization mode (for fmi2GetXXX) and
-    /// when it ends, after `validate` succeeded there.
-    fn initialize(&mut self);
+    /// when it ends, after `validate` succeeded there; an `Err` (e.g. a non-finite
+    /// initial output) refuses fmi2ExitInitializationMode.
+    fn initialize(&mut self) -> Result<(), String>;
 
     /// A tunable parameter changed in step mode and the new set passed `validate`.
     fn tunables_changed(&mut self) {}

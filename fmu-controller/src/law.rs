@@ -12,6 +12,9 @@ pub const SAT_EXPONENT: i32 = 1;
 pub const ETHETA_MEASUREMENT: i32 = 0;
 pub const ETHETA_OBSERVER: i32 = 1;
 
+/// The largest magnitude accepted for any gain or limit.
+pub const MAX_MAGNITUDE: f64 = 1e9;
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {
     pub kind: i32,
@@ -113,6 +116,10 @@ impl Gains {
         for (n, v) in reals {
             if !v.is_finite() {
                 return Err(format!("{n} = {v}: every parameter must be finite"));
+            }
+            // Beyond §4.11: keeps every term of the law finite in double precision.
+            if v.abs() > MAX_MAGNITUDE {
+                return Err(format!("{n} = {v}: magnitude above {MAX_MAGNITUDE:e} (the law would overflow)"));
             }
         }
         if !(g.beta3 > 1.0 && g.beta3 < 2.0) {

@@ -206,36 +206,46 @@ pub static VARIABLES: &[Var<AnftsmcController>] = &[
     ),
     // Inputs.
     Var::new(
-        VarMeta::real(20, "theta_meas", "Measured joint angle y_k (connect the plant's theta)").input(0.0).units("rad", "deg"),
+        VarMeta::real(20, "theta_meas", "Measured joint angle y_k (connect the plant's theta)")
+            .input(0.0)
+            .units("rad", "deg")
+            .range(-10.0, 10.0),
         real_rw!(theta_meas),
     ),
     Var::new(
         VarMeta::real(21, "theta_ref", "Reference angle r_k (set point in pre-filter mode, theta_d in bypass mode)")
             .input(0.0)
-            .units("rad", "deg"),
+            .units("rad", "deg")
+            .range(-10.0, 10.0),
         real_rw!(theta_ref),
     ),
     Var::new(
-        VarMeta::real(22, "dtheta_ref", "First derivative of the reference (bypass mode only)").input(0.0).units("rad/s", "deg/s"),
+        VarMeta::real(22, "dtheta_ref", "First derivative of the reference (bypass mode only)")
+            .input(0.0)
+            .units("rad/s", "deg/s")
+            .range(-1e4, 1e4),
         real_rw!(dtheta_ref),
     ),
     Var::new(
         VarMeta::real(23, "ddtheta_ref", "Second derivative of the reference (bypass mode only)")
             .input(0.0)
-            .units("rad/s2", "deg/s2"),
+            .units("rad/s2", "deg/s2")
+            .range(-1e6, 1e6),
         real_rw!(ddtheta_ref),
     ),
     Var::new(
         VarMeta::real(24, "dddtheta_ref", "Third derivative of the reference (bypass mode only)")
             .input(0.0)
-            .units("rad/s3", "deg/s3"),
+            .units("rad/s3", "deg/s3")
+            .range(-1e8, 1e8),
         real_rw!(dddtheta_ref),
     ),
     Var::new(
         VarMeta::real(25, "current_applied", "Current actually applied over the last step; fed to the observer \
              only when use_current_input = true (e.g. a driver with its own limits, or an open-loop observer test)")
         .input(0.0)
-        .unit("A"),
+        .unit("A")
+        .range(-10.0, 10.0),
         real_rw!(current_applied),
     ),
     // Structural parameters (fixed).
@@ -353,10 +363,18 @@ impl Model for AnftsmcController {
         self.c.g.validate()
     }
 
-    fn initialize(&mut self) {
+    fn initialize(&mut self) -> Result<(), String> {
         let bypass = self.bypass();
         self.c.init(self.theta_meas.to_degrees(), bypass);
         self.last_sat = self.saturation();
+        if self.c.u.is_finite() && self.c.diag.u_raw.is_finite() {
+            Ok(())
+        } else {
+            Err(format!(
+                "the initial output is not finite (theta_meas = {}, theta_ref = {})",
+                self.theta_meas, self.theta_ref
+            ))
+        }
     }
 
     fn check_step_size(&self, h: f64) -> Result<(), String> {

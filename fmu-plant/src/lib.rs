@@ -331,10 +331,15 @@ impl Model for SmaFingerPlant {
         self.plant.p.validate()
     }
 
-    fn initialize(&mut self) {
+    fn initialize(&mut self) -> Result<(), String> {
         self.plant.reset_state();
         self.last_mode = self.mode().code();
         self.last_taut = self.plant.sigma_trial(&self.plant.x) > 0.0;
+        if self.plant.x.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err("the initial state is not finite".into())
+        }
     }
 
     fn check_step_size(&self, h: f64) -> Result<(), String> {

@@ -23,7 +23,7 @@ fn close(got: f64, want: f64, what: &str, t: f64) {
 fn open_loop(n_steps: usize, current: impl Fn(usize) -> f64) -> Vec<SmaFingerPlant> {
     let mut m = fmi2::instance::start_model::<SmaFingerPlant>();
     m.validate().unwrap();
-    m.initialize();
+    m.initialize().unwrap();
     let mut ev = Events::new();
     let mut out = vec![m];
     for k in 0..n_steps {
@@ -215,7 +215,7 @@ fn substep_convergence() {
     let run = |n_sub: i32| -> Option<Vec<f64>> {
         let mut m = fmi2::instance::start_model::<SmaFingerPlant>();
         m.plant.p.n_sub = n_sub;
-        m.initialize();
+        m.initialize().unwrap();
         let mut ev = Events::new();
         let mut th = Vec::new();
         for k in 0..2400 {
@@ -263,7 +263,7 @@ fn substep_convergence() {
 #[test]
 fn branch_modes() {
     let mut m = fmi2::instance::start_model::<SmaFingerPlant>();
-    m.initialize();
+    m.initialize().unwrap();
     let u = m.plant.held(0.3, 0.0, 0.0);
     assert_eq!(m.plant.eval(&m.plant.x, &u).mode, Mode::Heating);
     m.plant.x[0] += 50.0;

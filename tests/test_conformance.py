@@ -1,0 +1,422 @@
+"""Conformance of both packaged FMUs to the FMI 2.0 Co-Simulation state machine and
+argument rules, through their raw exported C functions (ctypes on the library FMPy
+loaded), including the calls FMPy itself never makes: NULL pointers, raw buffers.
+
+Expected outcomes come from the standard's tables written out here, not from the
+implementation. Every call is counted into target/conformance/python.json."""
+
+import ctypes as C
+import json
+import math
+import pathlib
+import subprocess
+import sys
+from collections import Counter
+
+import pytest
+
+from fmu import CONTROLLER, ERROR, OK, PLANT, ROOT, TS, Fmu
+
+DISCARD, FATAL = 2, 4
+STATES = ["instantiated", "initializationMode", "stepComplete", "terminated", "error"]
+ALL = set(STATES)
+GET = {"initializationMode", "stepComplete", "terminated", "error"}
+SET = {"instantiated", "initializationMode", "stepComplete"}
+# FMI 2.0 §4.2.4 (Co-Simulation), the states in which each function may be called.
+ALLOWED = {
+    "fmi2SetDebugLogging": ALL,
+    "fmi2SetupExperiment": {"instantiated"},
+    "fmi2EnterInitializationMode": {"instantiated"},
+    "fmi2ExitInitializationMode": {"initializationMode"},
+    "fmi2Terminate": {"stepComplete"},
+    "fmi2Reset": ALL,
+    "fmi2GetReal": GET, "fmi2GetInteger": GET, "fmi2GetBoolean": GET, "fmi2GetString": GET,
+    "fmi2SetReal": SET, "fmi2SetInteger": SET, "fmi2SetBoolean": SET, "fmi2SetString": SET,
+    "fmi2GetFMUstate": ALL - {"error"},
+    "fmi2SetFMUstate": ALL, "fmi2FreeFMUstate": ALL, "fmi2SerializedFMUstateSize": ALL,
+    "fmi2SerializeFMUstate": ALL, "fmi2DeSerializeFMUstate": ALL,
+    "fmi2DoStep": {"stepComplete"},
+    "fmi2GetStatus": {"stepComplete", "terminated"}, "fmi2GetRealStatus": {"stepComplete", "terminated"},
+    "fmi2GetIntegerStatus": {"stepComplete", "terminated"}, "fmi2GetBooleanStatus": {"stepComplete", "terminated"},
+    "fmi2GetStringStatus": {"stepComplete", "terminated"},
+}
+UNSUPPORTED = ["fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives",
+               "fmi2CancelStep", "fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode",
+               "fmi2CompletedIntegratorStep", "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives",
+               "fmi2GetEventIndicators", "fmi2GetContinuousStates", "fmi2GetNominalsOfContinuousStates"]
+# Status functions return fmi2Discard for status kinds that do not apply to a synchronous slave.
+EXPECTED_OK = {"fmi2GetStatus": DISCARD, "fmi2GetIntegerStatus": DISCARD, "fmi2GetStringStatus": DISCARD}
+
+COUNTS = Counter()
+OUT = ROOT / "target" / "conformance"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def write_counts():
+    yield
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "python.json").write_text(json.dumps(COUNTS, indent=1, sort_keys=True))
+
+
+class Raw:
+    """An instance driven through the raw C functions."""
+
+    def __init__(self, path, name="conf"):
+        self.i = Fmu.get(path).instance(name)
+        self.lib = self.i.s.dll
+        self.c = C.c_void_p(self.i.s.component)
+        self.fmu = Fmu.get(path)
+
+    def call(self, fname, *args):
+        f = getattr(self.lib, fname)
+        f.restype = C.c_int
+        st = f(self.c, *args)
+        COUNTS["calls"] += 1
+        COUNTS[f"status {st}"] += 1
+        if st == FATAL:
+            COUNTS["fatal"] += 1
+        return st
+
+    def to(self, state):
+        if state == "instantiated":
+            return
+        if state == "error":
+            assert self.call("fmi2DoStep", C.c_double(0.0), C.c_double(TS), 1) == ERROR
+            return
+        assert self.call("fmi2SetupExperiment", 0, C.c_double(0.0), C.c_double(0.0), 0, C.c_double(0.0)) == OK
+        assert self.call("fmi2EnterInitializationMode") == OK
+        if state == "initializationMode":
+            return
+        assert self.call("fmi2ExitInitializationMode") == OK
+        if state == "terminated":
+            assert self.call("fmi2Terminate") == OK
+
+    def first_real(self):
+        return next(v for v in self.fmu.md.modelVariables if v.type == "Real" and v.causality == "input")
+
+    def log(self):
+        return self.i.messages()
+
+    def free(self):
+        self.i.free()
+
+
+def valid_args(raw, fname, state_holder):
+    """Arguments that make the call well-formed; state_holder keeps a saved FMU state."""
+    vr = (C.c_uint * 1)(raw.first_real().valueReference)
+    ivr = [v for v in raw.fmu.md.modelVariables if v.type == "Integer" and v.causality == "parameter"]
+    bvr = [v for v in raw.fmu.md.modelVariables if v.type == "Boolean"]
+    rv = (C.c_double * 1)(0.0)
+    if fname == "fmi2SetDebugLogging":
+        return (1, 1, (C.c_char_p * 1)(b"logEvents"))
+    if fname == "fmi2SetupExperiment":
+        return (0, C.c_double(0.0), C.c_double(0.0), 0, C.c_double(0.0))
+    if fname in ("fmi2GetReal", "fmi2SetReal"):
+        return (vr, C.c_size_t(1), rv)
+    if fname in ("fmi2GetInteger", "fmi2SetInteger"):
+        if fname == "fmi2SetInteger":  # fixed parameters are settable only before initialization
+            return ((C.c_uint * 0)(), C.c_size_t(0), (C.c_int * 0)())
+        return ((C.c_uint * 1)(ivr[0].valueReference), C.c_size_t(1), (C.c_int * 1)(0))
+    if fname in ("fmi2GetBoolean", "fmi2SetBoolean"):
+        if fname == "fmi2SetBoolean":
+            return ((C.c_uint * 0)(), C.c_size_t(0), (C.c_int * 0)())
+        return ((C.c_uint * 1)(bvr[0].valueReference), C.c_size_t(1), (C.c_int * 1)(0))
+    if fname in ("fmi2GetString", "fmi2SetString"):
+        return ((C.c_uint * 0)(), C.c_size_t(0), (C.c_char_p * 0)())
+    if fname == "fmi2GetFMUstate":
+        return (C.byref(C.c_void_p()),)
+    if fname in ("fmi2SetFMUstate", "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2FreeFMUstate"):
+        p = state_holder["state"]
+        if fname == "fmi2SetFMUstate":
+            return (p,)
+        if fname == "fmi2SerializedFMUstateSize":
+            return (p, C.byref(C.c_size_t()))
+        if fname == "fmi2SerializeFMUstate":
+            buf = C.create_string_buffer(4096)
+            return (p, buf, C.c_size_t(4096))
+        return (C.byref(p),)
+    if fname == "fmi2DeSerializeFMUstate":
+        blob = state_holder["blob"]
+        return (C.create_string_buffer(blob, len(blob)), C.c_size_t(len(blob)), C.byref(C.c_void_p()))
+    if fname == "fmi2DoStep":
+        return (C.c_double(0.0), C.c_double(TS), 1)
+    if fname == "fmi2GetStatus":
+        return (0, C.byref(C.c_int()))
+    if fname == "fmi2GetRealStatus":
+        return (2, C.byref(C.c_double()))
+    if fname == "fmi2GetIntegerStatus":
+        return (0, C.byref(C.c_int()))
+    if fname == "fmi2GetBooleanStatus":
+        return (3, C.byref(C.c_int()))
+    if fname == "fmi2GetStringStatus":
+        return (1, C.byref(C.c_char_p()))
+    return UNSUPPORTED_ARGS.get(fname, ())
+
+
+N0 = C.c_size_t(0)
+UNSUPPORTED_ARGS = {
+    "fmi2GetDirectionalDerivative": (None, N0, None, N0, None, None),
+    "fmi2SetRealInputDerivatives": (None, N0, None, None),
+    "fmi2GetRealOutputDerivatives": (None, N0, None, None),
+    "fmi2NewDiscreteStates": (None,),
+    "fmi2CompletedIntegratorStep": (1, None, None),
+    "fmi2SetTime": (C.c_double(0.0),),
+    "fmi2SetContinuousStates": (None, N0),
+    "fmi2GetDerivatives": (None, N0),
+    "fmi2GetEventIndicators": (None, N0),
+    "fmi2GetContinuousStates": (None, N0),
+    "fmi2GetNominalsOfContinuousStates": (None, N0),
+}
+
+
+def saved_state(raw):
+    """An FMU state of this instance (taken in a state where that is allowed) and a blob."""
+    raw.to("instantiated")
+    p = C.c_void_p()
+    assert raw.call("fmi2GetFMUstate", C.byref(p)) == OK
+    size = C.c_size_t()
+    assert raw.call("fmi2SerializedFMUstateSize", p, C.byref(size)) == OK
+    buf = C.create_string_buffer(size.value)
+    assert raw.call("fmi2SerializeFMUstate", p, buf, size) == OK
+    return {"state": p, "blob": buf.raw}
+
+
+@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
+@pytest.mark.parametrize("fname", sorted(ALLOWED) + UNSUPPORTED)
+def test_every_function_in_every_state(path, fname):
+    for state in STATES:
+        raw = Raw(path, f"{fname}@{state}")
+        holder = saved_state(raw)
+        raw.to(state)
+        n_log = len(raw.i.log)
+        st = raw.call(fname, *valid_args(raw, fname, holder))
+        COUNTS["state x function cases"] += 1
+        assert st != FATAL
+        if fname in UNSUPPORTED:
+            assert st == ERROR, (fname, state, st)
+            assert "not supported" in raw.log() or "illegal call sequence" in raw.log()
+        elif state in ALLOWED[fname]:
+            want = EXPECTED_OK.get(fname, OK)
+            assert st == want, (fname, state, st, raw.log())
+        else:
+            assert st == ERROR, (fname, state, st)
+            new = "\n".join(m for _, _, m in raw.i.log[n_log:])
+            assert "illegal call sequence" in new and fname in new, (fname, state, new)
+            # and the instance is now in the error state: values readable, stepping refused
+            assert raw.call("fmi2GetReal", (C.c_uint * 1)(raw.first_real().valueReference), C.c_size_t(1),
+                            (C.c_double * 1)()) == OK
+            assert raw.call("fmi2DoStep", C.c_double(0.0), C.c_double(TS), 1) == ERROR
+        raw.free()
+
+
+@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
+def test_set_rules_by_causality_and_variability(path):
+    md = Fmu.get(path).md
+    for v in md.modelVariables:
+        for state in ("instantiated", "stepComplete"):
+            raw = Raw(path)
+            raw.to(state)
+            vr = (C.c_uint * 1)(v.valueReference)
+            start = {"true": 1.0, "false": 0.0}.get(v.start, v.start)
+            value = 0.0 if start is None else float(start)
+            if v.type == "Real":
+                st = raw.call("fmi2SetReal", vr, C.c_size_t(1), (C.c_double * 1)(value))
+            elif v.type == "Integer":
+                st = raw.call("fmi2SetInteger", vr, C.c_size_t(1), (C.c_int * 1)(int(value)))
+            else:
+                st = raw.call("fmi2SetBoolean", vr, C.c_size_t(1), (C.c_int * 1)(int(value)))
+            COUNTS["set-rule cases"] += 1
+            settable = v.causality == "input" or (v.causality == "parameter" and (
+                v.variability == "tunable" or state == "instantiated"))
+            if settable:
+                assert st == OK, (v.name, state, raw.log())
+            else:
+                assert st == ERROR, (v.name, v.causality, v.variability, state)
+            raw.free()
+
+
+@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
+def test_null_pointers_unknown_references_wrong_types(path):
+    raw = Raw(path)
+    raw.to("stepComplete")
+    lib = raw.lib
+    # NULL instance: an error, nothing to log to, no crash
+    for fname, args in [("fmi2DoStep", (C.c_double(0), C.c_double(TS), 1)), ("fmi2Reset", ()),
+                        ("fmi2GetReal", (None, C.c_size_t(1), None)), ("fmi2Terminate", ())]:
+        f = getattr(lib, fname)
+        f.restype = C.c_int
+        assert f(None, *args) == ERROR
+        COUNTS["NULL-instance calls"] += 1
+    f = lib.fmi2FreeInstance
+    f.restype = None
+    f(None)
+    # NULL arrays with nvr = 0 are fine, with nvr > 0 an error
+    for fname in ("fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString"):
+        fresh = Raw(path)
+        fresh.to("stepComplete")
+        assert fresh.call(fname, None, C.c_size_t(0), None) == OK
+        assert fresh.call(fname, None, C.c_size_t(3), None) == ERROR
+        assert "NULL" in fresh.log()
+        COUNTS["NULL-array calls"] += 2
+        fresh.free()
+    fresh = Raw(path)
+    fresh.to("stepComplete")
+    assert fresh.call("fmi2GetReal", (C.c_uint * 1)(99999), C.c_size_t(1), (C.c_double * 1)()) == ERROR
+    assert "unknown value reference 99999" in fresh.log()
+    fresh.free()
+    # wrong type: an Integer value reference through fmi2GetReal
+    ivr = next(v for v in raw.fmu.md.modelVariables if v.type == "Integer")
+    fresh = Raw(path)
+    fresh.to("stepComplete")
+    assert fresh.call("fmi2GetReal", (C.c_uint * 1)(ivr.valueReference), C.c_size_t(1), (C.c_double * 1)()) == ERROR
+    assert "not Real" in fresh.log()
+    fresh.free()
+    # NULL out-pointers of the state and status functions
+    for fname, args in [("fmi2GetFMUstate", (None,)), ("fmi2FreeFMUstate", (None,)),
+                        ("fmi2GetRealStatus", (2, None)), ("fmi2SerializedFMUstateSize", (None, None))]:
+        fresh = Raw(path)
+        fresh.to("stepComplete")
+        assert fresh.call(fname, *args) == ERROR, fname
+        COUNTS["NULL out-pointer calls"] += 1
+        fresh.free()
+    # freeing a NULL state (*FMUstate == NULL) is a no-op
+    fresh = Raw(path)
+    assert fresh.call("fmi2FreeFMUstate", C.byref(C.c_void_p())) == OK
+    # a made-up state pointer is refused without being dereferenced
+    assert fresh.call("fmi2SetFMUstate", C.c_void_p(0xDEADBEEF)) == ERROR
+    fresh.free()
+    raw.free()
+
+
+@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
+def test_bad_steps_and_values(path):
+    for h in [0.0, -TS, math.nan, math.inf, -math.inf]:
+        raw = Raw(path)
+        raw.to("stepComplete")
+        assert raw.call("fmi2DoStep", C.c_double(0.0), C.c_double(h), 1) == ERROR
+        raw.free()
+        COUNTS["bad step sizes"] += 1
+    for t in [1.0, -TS, math.nan, math.inf]:
+        raw = Raw(path)
+        raw.to("stepComplete")
+        assert raw.call("fmi2DoStep", C.c_double(t), C.c_double(TS), 1) == ERROR
+        raw.free()
+        COUNTS["bad communication points"] += 1
+    md = Fmu.get(path).md
+    for v in md.modelVariables:
+        if v.type != "Real" or v.causality not in ("input", "parameter"):
+            continue
+        for bad in [math.nan, math.inf, -math.inf, 1e308, -1e308]:
+            raw = Raw(path)
+            raw.to("instantiated")
+            st = raw.call("fmi2SetReal", (C.c_uint * 1)(v.valueReference), C.c_size_t(1), (C.c_double * 1)(bad))
+            COUNTS["absurd values"] += 1
+            if st == OK:  # finite but absurd: refused when initialization ends, or clipped (current)
+                raw.call("fmi2SetupExperiment", 0, C.c_double(0), C.c_double(0), 0, C.c_double(0))
+                raw.call("fmi2EnterInitializationMode")
+                st2 = raw.call("fmi2ExitInitializationMode")
+                if st2 == OK:
+                    for k in range(20):
+                        st3 = raw.call("fmi2DoStep", C.c_double(k * TS), C.c_double(TS), 1)
+                        assert st3 in (OK, ERROR)
+                        if st3 == ERROR:
+                            break
+                    out = (C.c_double * 1)()
+                    assert raw.call("fmi2GetReal", (C.c_uint * 1)(0), C.c_size_t(1), out) == OK
+                    assert math.isfinite(out[0]), (v.name, bad)
+                else:
+                    assert st2 == ERROR and v.name in raw.log(), (v.name, bad, raw.log())
+            else:
+                assert st == ERROR and ("finite" in raw.log() or "maximum" in raw.log() or "minimum" in raw.log())
+            raw.free()
+
+
+@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
+def test_reset_and_free_in_every_state(path):
+    for state in STATES + ["after reset"]:
+        raw = Raw(path)
+        raw.to("error" if state == "after reset" else state)
+        if state in ("error", "terminated", "after reset"):
+            assert raw.call("fmi2Reset") == OK
+            raw.to("stepComplete")
+            assert raw.call("fmi2DoStep", C.c_double(0.0), C.c_double(TS), 1) == OK
+        raw.free()  # fmi2FreeInstance without fmi2Terminate
+        COUNTS["reset/free cases"] += 1
+
+
+@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
+def test_deserialize_refuses_bad_buffers(path):
+    raw = Raw(path)
+    raw.to("stepComplete")
+    for k in range(5):
+        raw.call("fmi2DoStep", C.c_double(k * TS), C.c_double(TS), 1)
+    p = C.c_void_p()
+    assert raw.call("fmi2GetFMUstate", C.byref(p)) == OK
+    size = C.c_size_t()
+    raw.call("fmi2SerializedFMUstateSize", p, C.byref(size))
+    buf = C.create_string_buffer(size.value)
+    assert raw.call("fmi2SerializeFMUstate", p, buf, size) == OK
+    blob = buf.raw
+    other = PLANT if path == CONTROLLER else CONTROLLER
+    foreign = saved_state(Raw(other))["blob"]
+    cases = {"zero-length": b"", "truncated": blob[:-1], "header only": blob[:20], "other FMU": foreign,
+             "wrong version": blob[:8] + bytes([9]) + blob[9:], "garbage": bytes(range(256)) * 4}
+    for i in range(0, len(blob), 7):
+        cases[f"bit {i * 8} flipped"] = blob[:i] + bytes([blob[i] ^ 1]) + blob[i + 1:]
+    for what, data in cases.items():
+        fresh = Raw(path)
+        fresh.to("stepComplete")
+        out = C.c_void_p()
+        st = fresh.call("fmi2DeSerializeFMUstate", C.create_string_buffer(data, max(len(data), 1)),
+                        C.c_size_t(len(data)), C.byref(out))
+        assert st == ERROR, what
+        assert not out.value, what
+        COUNTS["refused state buffers"] += 1
+        fresh.free()
+    # the intact blob restores, also into another instance
+    fresh = Raw(path)
+    out = C.c_void_p()
+    assert fresh.call("fmi2DeSerializeFMUstate", C.create_string_buffer(blob, len(blob)), size, C.byref(out)) == OK
+    assert fresh.call("fmi2SetFMUstate", out) == OK
+    # a state pointer taken from one instance is refused by another
+    assert fresh.call("fmi2SetFMUstate", p) == ERROR
+    assert "not created by this instance" in fresh.log()
+    fresh.free()
+    raw.free()
+
+
+@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
+def test_logging_with_percent_and_unicode(path):
+    f = Fmu.get(path)
+    inst = f.instance("Finger %s %d %n ünï 手指", logging_on=True, categories=["logAll"])
+    inst.init()
+    lib = inst.s.dll
+    st = lib.fmi2SetDebugLogging(C.c_void_p(inst.s.component), 1, 1, (C.c_char_p * 1)("bogus %n %s Ω".encode()))
+    assert st == ERROR
+    text = inst.messages()
+    assert 'unknown log category "bogus %n %s Ω"' in text
+    # every message arrived, none garbled by printf formatting
+    assert all(isinstance(m, str) for _, _, m in inst.log)
+    COUNTS["logging cases"] += 1
+    inst.free()
+
+
+def test_instantiate_refusals_are_logged_not_crashed():
+    f = Fmu.get(PLANT)
+    inst = f.instance("probe")
+    lib = inst.s.dll
+    lib.fmi2Instantiate.restype = C.c_void_p
+    cb = inst._cb
+    for name, kind, guid in [(b"x", 0, f.md.guid.encode()), (b"x", 1, b"{wrong}"), (b"", 1, f.md.guid.encode()),
+                             (None, 1, f.md.guid.encode()), (b"x", 1, None)]:
+        c = lib.fmi2Instantiate(name, kind, guid, None, C.byref(cb), 0, 0)
+        assert not c
+        COUNTS["refused instantiations"] += 1
+    assert lib.fmi2Instantiate(b"x", 1, f.md.guid.encode(), None, None, 0, 0) is None
+    for loc in (None, b"", b"file:/", b"file:///", b"file:///nonexistent/resources"):
+        c = lib.fmi2Instantiate(b"ok", 1, f.md.guid.encode(), loc, C.byref(cb), 0, 0)
+        assert c
+        lib.fmi2FreeInstance.restype = None
+        lib.fmi2FreeInstance(C.c_void_p(c))
+    assert "does not match" in inst.messages() and "Co-Simulation only" in inst.messages()
+    inst.free()

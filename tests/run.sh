@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Every test of the project, from a fresh clone: formatting and lints, the Rust unit and
-# property tests, packaging of both FMUs, then the FMPy tests on the packaged .fmu files.
+# Every test of the project, from a fresh clone: formatting and lints, packaging of both
+# FMUs and the SSP, the Rust unit/property/fuzz/concurrency tests, then the FMPy, libcosim
+# and conformance tests on the packaged files, and the conformance table.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source tests/venv.sh
@@ -8,9 +9,11 @@ echo "==> cargo fmt --check"
 cargo fmt --all --check
 echo "==> cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --release -q -- -D warnings
-echo "==> cargo test"
-cargo test --workspace --release -q
-echo "==> packaging"
+echo "==> packaging (dist/*.fmu, dist/SmaFingerLoop.ssp)"
 cargo run --release -q -p packaging -- build
-echo "==> FMPy tests"
+echo "==> cargo test (fuzzing: ${SMAFMU_FUZZ_SECONDS:-60} s per FMU)"
+cargo test --workspace --release -q
+echo "==> FMPy / libcosim tests"
 "$PYTHON" -m pytest tests -q -p no:cacheprovider
+echo "==> conformance table (target/conformance/TABLE.md)"
+"$PYTHON" tests/conformance_table.py

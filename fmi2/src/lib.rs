@@ -11,6 +11,8 @@
 pub mod abi;
 pub mod alloc_count;
 pub mod export;
+#[cfg(feature = "fuzz")]
+pub mod fuzz;
 pub mod instance;
 pub mod model;
 pub mod state;

@@ -159,5 +159,7 @@ pub trait Model: Clone + Default + Send + 'static {
     fn visit_state(&mut self, v: &mut dyn StateVisitor);
 
     /// After a state was deserialized: re-derive cached values and check consistency.
-    fn restored(&mut self) -> Result<(), String>;
+    /// `initialized`: the state was taken after initialization, so its parameters must
+    /// be valid (before that, a set may legitimately be incomplete).
+    fn restored(&mut self, initialized: bool) -> Result<(), String>;
 }

@@ -209,8 +209,9 @@ pub fn deserialize<M: Model>(guid: &str, bytes: &[u8]) -> Result<Snapshot<M>, St
     {
         return Err("serialized state has a non-finite clock".into());
     }
+    let initialized = !matches!(phase, Phase::Instantiated | Phase::InitializationMode);
     model
-        .restored()
+        .restored(initialized)
         .map_err(|e| format!("serialized state is inconsistent: {e}"))?;
     Ok(Snapshot {
         phase,

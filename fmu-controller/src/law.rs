@@ -119,7 +119,9 @@ impl Gains {
             }
             // Beyond §4.11: keeps every term of the law finite in double precision.
             if v.abs() > MAX_MAGNITUDE {
-                return Err(format!("{n} = {v}: magnitude above {MAX_MAGNITUDE:e} (the law would overflow)"));
+                return Err(format!(
+                    "{n} = {v}: magnitude above {MAX_MAGNITUDE:e} (the law would overflow)"
+                ));
             }
         }
         if !(g.beta3 > 1.0 && g.beta3 < 2.0) {
@@ -402,7 +404,8 @@ impl Controller {
         };
         let u_d = -inv * self.xhat[3];
         let u_raw = u_eq + u_sw + u_d;
-        self.u = u_raw.clamp(g.u_min, g.u_max);
+        // clip = min(max(x, lo), hi) (§0): never panics, even on a set not yet validated
+        self.u = u_raw.max(g.u_min).min(g.u_max);
         let gain = self.diag.gain;
         self.diag = Diag {
             s,

@@ -484,8 +484,10 @@ impl Model for AnftsmcController {
         v.int(&mut self.last_sat);
     }
 
-    fn restored(&mut self) -> Result<(), String> {
-        self.c.g.validate()?;
+    fn restored(&mut self, initialized: bool) -> Result<(), String> {
+        if initialized {
+            self.c.g.validate()?;
+        }
         let c = &self.c;
         let finite = c
             .xhat

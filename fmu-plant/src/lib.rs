@@ -295,7 +295,7 @@ pub static VARIABLES: &[Var<SmaFingerPlant>] = &[
     Var::new(
         VarMeta::real(305, "heat_power", "Joule heating i^2*Rc*L0 of the whole wire at the held current").local().unit("W"),
         real_ro!(|m| {
-            let i = m.current.clamp(0.0, m.plant.p.i_max);
+            let i = physics::clip(m.current, 0.0, m.plant.p.i_max);
             i * i * m.plant.p.rc * m.plant.p.l0
         }),
     ),
@@ -431,8 +431,10 @@ impl Model for SmaFingerPlant {
         v.boolean(&mut self.last_taut);
     }
 
-    fn restored(&mut self) -> Result<(), String> {
-        self.plant.p.validate()?;
+    fn restored(&mut self, initialized: bool) -> Result<(), String> {
+        if initialized {
+            self.plant.p.validate()?;
+        }
         self.plant.d = self.plant.p.derive();
         let finite = self
             .plant

@@ -508,11 +508,18 @@ impl Plant {
     /// The held inputs of §3.9 from the raw input values.
     pub fn held(&self, current: f64, load_mass: f64, slack: f64) -> Held {
         Held {
-            i: current.clamp(0.0, self.p.i_max),
+            i: clip(current, 0.0, self.p.i_max),
             m_l: load_mass,
             delta_cmd: self.d.delta_pre + slack,
         }
     }
+}
+
+/// clip(x, lo, hi) = min(max(x, lo), hi) as MODEL_SPEC §0 defines it. Unlike
+/// f64::clamp it cannot panic when a not-yet-validated parameter set has lo > hi.
+#[inline]
+pub fn clip(x: f64, lo: f64, hi: f64) -> f64 {
+    x.max(lo).min(hi)
 }
 
 /// The spec's sampling period: n_sub substeps are defined per 5 ms.

@@ -34,6 +34,7 @@ type FnSetReal = unsafe extern "C" fn(Component, *const u32, usize, *const f64) 
 type FnGetInt = unsafe extern "C" fn(Component, *const u32, usize, *mut c_int) -> c_int;
 type FnSetInt = unsafe extern "C" fn(Component, *const u32, usize, *const c_int) -> c_int;
 type FnDoStep = unsafe extern "C" fn(Component, f64, f64, c_int) -> c_int;
+type FnRealStatus = unsafe extern "C" fn(Component, c_int, *mut f64) -> c_int;
 
 struct Api {
     instantiate: FnInstantiate,
@@ -50,6 +51,7 @@ struct Api {
     get_boolean: FnGetInt,
     set_boolean: FnSetInt,
     do_step: FnDoStep,
+    get_real_status: FnRealStatus,
 }
 
 /// Where a variable lives: its value reference and FMI type.
@@ -183,6 +185,7 @@ impl Fmu {
                 get_boolean: sym!("fmi2GetBoolean"),
                 set_boolean: sym!("fmi2SetBoolean"),
                 do_step: sym!("fmi2DoStep"),
+                get_real_status: sym!("fmi2GetRealStatus"),
             };
             Ok(Rc::new(Fmu {
                 md,
@@ -350,6 +353,14 @@ impl Slave {
         check("fmi2GetReal", unsafe {
             (self.fmu.api.get_real)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
         })
+    }
+    /// fmi2LastSuccessfulTime.
+    pub fn last_successful_time(&self) -> Result<f64, String> {
+        let mut t = 0.0;
+        check("fmi2GetRealStatus", unsafe {
+            (self.fmu.api.get_real_status)(self.c, 2, &mut t)
+        })?;
+        Ok(t)
     }
     #[inline]
     pub fn get_bool(&self, vr: u32) -> Result<bool, String> {

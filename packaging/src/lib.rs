@@ -9,4 +9,5 @@ pub mod metrics;
 pub mod package;
 pub mod plots;
 pub mod scenario;
+pub mod soak;
 pub mod ssp;

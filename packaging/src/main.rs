@@ -1,7 +1,7 @@
 //! smafmu: build and package the SMA finger FMUs, and co-simulate them through their
 //! FMI 2.0 C API to reproduce the paper's experiments.
 
-use packaging::{bench, experiments, package};
+use packaging::{bench, experiments, package, soak};
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -11,9 +11,13 @@ const USAGE: &str = "usage:
   smafmu run [--dist DIR] [--experiments DIR] [--out DIR] [--no-plots]
                                            co-simulate every experiment file, write CSVs, plots, REPORT.md
   smafmu all                               build, then run (the README's main command)
-  smafmu bench [--dist DIR]                time the exported C functions of the packaged FMUs";
+  smafmu bench [--dist DIR]                time the exported C functions of the packaged FMUs
+  smafmu soak [--dist DIR] [--seconds S] [--seed N]
+                                           long random closed loop (default 3600 s): NaN, time, memory, digest";
 
 struct Opts {
+    seconds: f64,
+    seed: u64,
     dist: PathBuf,
     experiments: PathBuf,
     out: Option<PathBuf>,
@@ -23,6 +27,8 @@ struct Opts {
 fn parse(args: &[String]) -> Result<Opts, String> {
     let root = package::workspace_root();
     let mut o = Opts {
+        seconds: 3600.0,
+        seed: 1,
         dist: root.join("dist"),
         experiments: root.join("packaging/experiments"),
         out: None,
@@ -40,6 +46,18 @@ fn parse(args: &[String]) -> Result<Opts, String> {
             "--experiments" => o.experiments = val()?,
             "--out" => o.out = Some(val()?),
             "--no-plots" => o.plots = false,
+            "--seconds" => {
+                o.seconds = it
+                    .next()
+                    .and_then(|s| s.parse().ok())
+                    .ok_or("--seconds needs a number")?
+            }
+            "--seed" => {
+                o.seed = it
+                    .next()
+                    .and_then(|s| s.parse().ok())
+                    .ok_or("--seed needs an integer")?
+            }
             other => return Err(format!("unknown option {other}\n{USAGE}")),
         }
     }
@@ -81,6 +99,13 @@ fn main() -> ExitCode {
         "build" => package::build_all(o.out.as_deref().unwrap_or(&o.dist)).map(|_| ()),
         "run" => run(&o),
         "all" => package::build_all(&o.dist).and_then(|_| run(&o)),
+        "soak" => {
+            let work = std::env::temp_dir().join(format!("smafmu-soak-{}", std::process::id()));
+            let r = soak::run(&o.dist, &work, o.seconds, o.seed)
+                .map(|r| println!("{}", soak::to_json(&r)));
+            let _ = std::fs::remove_dir_all(&work);
+            r
+        }
         "bench" => {
             let work = std::env::temp_dir().join(format!("smafmu-bench-{}", std::process::id()));
             let r = bench::run(&o.dist, &work).map(|f| bench::print(&f));

@@ -626,3 +626,93 @@ pub unsafe fn drive(
     (api.free_instance)(c);
     out
 }
+
+/// Heap allocations counted by `allocs` over `n` master rounds of fmi2SetReal (inputs),
+/// fmi2DoStep and fmi2GetReal (outputs) on an initialized instance.
+///
+/// # Safety
+/// `api` must be the exported functions of one FMU; `inputs(k)` must have `in_vrs.len()` values.
+pub unsafe fn step_path_allocations(
+    api: &Api,
+    in_vrs: &[u32],
+    inputs: impl Fn(usize) -> Vec<f64>,
+    out_vrs: &[u32],
+    n: usize,
+    allocs: impl Fn() -> usize,
+) -> usize {
+    let cb = callbacks();
+    let name = CString::new("noalloc").unwrap();
+    let guid = CString::new(api.guid).unwrap();
+    let c = (api.instantiate)(
+        name.as_ptr(),
+        FMI2_CO_SIMULATION,
+        guid.as_ptr(),
+        ptr::null(),
+        &cb,
+        0,
+        0,
+    );
+    assert!(!c.is_null());
+    assert_eq!((api.setup_experiment)(c, 0, 0.0, 0.0, 0, 0.0), OK);
+    assert_eq!((api.enter_initialization_mode)(c), OK);
+    assert_eq!((api.exit_initialization_mode)(c), OK);
+    let values: Vec<Vec<f64>> = (0..n).map(&inputs).collect();
+    let mut out = vec![0.0; out_vrs.len()];
+    let before = allocs();
+    for (k, u) in values.iter().enumerate() {
+        assert_eq!(
+            (api.set_real)(c, in_vrs.as_ptr(), in_vrs.len(), u.as_ptr()),
+            OK
+        );
+        assert_eq!((api.do_step)(c, k as f64 * 0.005, 0.005, 1), OK);
+        assert_eq!(
+            (api.get_real)(c, out_vrs.as_ptr(), out_vrs.len(), out.as_mut_ptr()),
+            OK
+        );
+    }
+    let n_allocs = allocs() - before;
+    assert!(out.iter().all(|v| v.is_finite()));
+    (api.free_instance)(c);
+    n_allocs
+}
+
+/// Run `f(i)` for i in 0..n one after another and on n threads at once; assert the
+/// results are bit-identical and not all equal (so the instances really differ).
+pub fn assert_concurrent_equals_sequential(n: usize, f: fn(usize) -> Vec<f64>) {
+    let sequential: Vec<Vec<f64>> = (0..n).map(f).collect();
+    let threads: Vec<_> = (0..n).map(|i| std::thread::spawn(move || f(i))).collect();
+    let concurrent: Vec<Vec<f64>> = threads.into_iter().map(|t| t.join().unwrap()).collect();
+    for i in 0..n {
+        let same = sequential[i].len() == concurrent[i].len()
+            && sequential[i]
+                .iter()
+                .zip(&concurrent[i])
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        assert!(
+            same,
+            "instance {i}: the concurrent run differs from the sequential one"
+        );
+    }
+    assert_ne!(
+        sequential[0], sequential[1],
+        "the instances must differ to prove independence"
+    );
+}
+
+/// The fuzz test of a model crate: run for SMAFMU_FUZZ_SECONDS (default 60), record the
+/// counts in target/conformance/fuzz-<name>.json, and require no fmi2Fatal.
+pub fn fuzz_test(target: Target, target_dir: &str) {
+    let seconds: f64 = std::env::var("SMAFMU_FUZZ_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(60.0);
+    let t0 = std::time::Instant::now();
+    let counts = run(&target, seconds, 64);
+    let json = to_json(target.name, &counts, t0.elapsed().as_secs_f64());
+    print!("{json}");
+    let dir = format!("{target_dir}/conformance");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(format!("{dir}/fuzz-{}.json", target.name), json).unwrap();
+    assert_eq!(counts.fatal, 0);
+    assert!(counts.calls > 1000 && counts.refused_as_expected > 100);
+}

@@ -69,26 +69,8 @@ impl AnftsmcController {
     }
 }
 
-const DISPLAY_DEG_S: DisplayUnitDef = DisplayUnitDef {
-    name: "deg/s",
-    factor: DEG_PER_RAD,
-    offset: 0.0,
-};
-const DISPLAY_DEG_S2: DisplayUnitDef = DisplayUnitDef {
-    name: "deg/s2",
-    factor: DEG_PER_RAD,
-    offset: 0.0,
-};
-const DISPLAY_DEG_S3: DisplayUnitDef = DisplayUnitDef {
-    name: "deg/s3",
-    factor: DEG_PER_RAD,
-    offset: 0.0,
-};
-const DISPLAY_MS: DisplayUnitDef = DisplayUnitDef {
-    name: "ms",
-    factor: 1e3,
-    offset: 0.0,
-};
+const DISPLAY_DEG_S2: DisplayUnitDef = DisplayUnitDef::scaled("deg/s2", DEG_PER_RAD);
+const DISPLAY_DEG_S3: DisplayUnitDef = DisplayUnitDef::scaled("deg/s3", DEG_PER_RAD);
 const RAD_PER_DEG: f64 = std::f64::consts::PI / 180.0;
 
 const fn unit(name: &'static str, base: BaseUnit, display: &'static [DisplayUnitDef]) -> UnitDef {
@@ -101,8 +83,8 @@ const fn unit(name: &'static str, base: BaseUnit, display: &'static [DisplayUnit
 
 //                                               kg  m   s  A  K rad
 pub const UNITS: &[UnitDef] = &[
-    unit("rad", BaseUnit::new(0, 0, 0, 0, 0, 1), &[DISPLAY_DEG]),
-    unit("rad/s", BaseUnit::new(0, 0, -1, 0, 0, 1), &[DISPLAY_DEG_S]),
+    UnitDef::new("rad", BaseUnit::new(0, 0, 0, 0, 0, 1), &[DISPLAY_DEG]),
+    UnitDef::new("rad/s", BaseUnit::new(0, 0, -1, 0, 0, 1), &[DISPLAY_DEG_S]),
     unit(
         "rad/s2",
         BaseUnit::new(0, 0, -2, 0, 0, 1),
@@ -113,9 +95,9 @@ pub const UNITS: &[UnitDef] = &[
         BaseUnit::new(0, 0, -3, 0, 0, 1),
         &[DISPLAY_DEG_S3],
     ),
-    unit("A", BaseUnit::new(0, 0, 0, 1, 0, 0), &[]),
-    unit("s", BaseUnit::new(0, 0, 1, 0, 0, 0), &[DISPLAY_MS]),
-    unit("1/s", BaseUnit::new(0, 0, -1, 0, 0, 0), &[]),
+    UnitDef::new("A", BaseUnit::new(0, 0, 0, 1, 0, 0), &[]),
+    UnitDef::new("s", BaseUnit::new(0, 0, 1, 0, 0, 0), &[DISPLAY_MS]),
+    UnitDef::new("1/s", BaseUnit::new(0, 0, -1, 0, 0, 0), &[]),
     // The law's own constants are defined in degrees (§4.1).
     unit(
         "deg",

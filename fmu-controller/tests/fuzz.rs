@@ -4,24 +4,13 @@
 
 #[test]
 fn call_sequences_agree_with_the_state_machine() {
-    let seconds: f64 = std::env::var("SMAFMU_FUZZ_SECONDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(60.0);
     let target = fmi2::fuzz::Target {
         name: "AnftsmcController",
         api: fmu_controller::fmi2_exports::api(),
         vars: fmu_controller::VARIABLES.iter().map(|v| v.meta).collect(),
+        // only whole multiples of Ts are steps of a 200 Hz controller
         good_steps: vec![0.005, 0.01, 0.015],
         bad_steps: vec![0.003, 0.0075, 1e-12],
     };
-    let t0 = std::time::Instant::now();
-    let counts = fmi2::fuzz::run(&target, seconds, 64);
-    let json = fmi2::fuzz::to_json(target.name, &counts, t0.elapsed().as_secs_f64());
-    print!("{json}");
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../target/conformance");
-    std::fs::create_dir_all(dir).unwrap();
-    std::fs::write(format!("{dir}/fuzz-{}.json", target.name), json).unwrap();
-    assert_eq!(counts.fatal, 0);
-    assert!(counts.calls > 1000 && counts.refused_as_expected > 100);
+    fmi2::fuzz::fuzz_test(target, concat!(env!("CARGO_MANIFEST_DIR"), "/../target"));
 }

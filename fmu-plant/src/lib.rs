@@ -47,46 +47,16 @@ impl SmaFingerPlant {
     }
 }
 
-const DISPLAY_DEG_S: DisplayUnitDef = DisplayUnitDef {
-    name: "deg/s",
-    factor: DEG_PER_RAD,
-    offset: 0.0,
-};
 const DISPLAY_DEGC: DisplayUnitDef = DisplayUnitDef {
     name: "degC",
     factor: 1.0,
     offset: -T0_C,
 };
-const DISPLAY_MPA: DisplayUnitDef = DisplayUnitDef {
-    name: "MPa",
-    factor: 1e-6,
-    offset: 0.0,
-};
-const DISPLAY_GPA: DisplayUnitDef = DisplayUnitDef {
-    name: "GPa",
-    factor: 1e-9,
-    offset: 0.0,
-};
-const DISPLAY_MPA_K: DisplayUnitDef = DisplayUnitDef {
-    name: "MPa/K",
-    factor: 1e-6,
-    offset: 0.0,
-};
-const DISPLAY_MM: DisplayUnitDef = DisplayUnitDef {
-    name: "mm",
-    factor: 1e3,
-    offset: 0.0,
-};
-const DISPLAY_G: DisplayUnitDef = DisplayUnitDef {
-    name: "g",
-    factor: 1e3,
-    offset: 0.0,
-};
-const DISPLAY_MS: DisplayUnitDef = DisplayUnitDef {
-    name: "ms",
-    factor: 1e3,
-    offset: 0.0,
-};
+const DISPLAY_MPA: DisplayUnitDef = DisplayUnitDef::scaled("MPa", 1e-6);
+const DISPLAY_GPA: DisplayUnitDef = DisplayUnitDef::scaled("GPa", 1e-9);
+const DISPLAY_MPA_K: DisplayUnitDef = DisplayUnitDef::scaled("MPa/K", 1e-6);
+const DISPLAY_MM: DisplayUnitDef = DisplayUnitDef::scaled("mm", 1e3);
+const DISPLAY_G: DisplayUnitDef = DisplayUnitDef::scaled("g", 1e3);
 
 const fn unit(name: &'static str, base: BaseUnit, display: &'static [DisplayUnitDef]) -> UnitDef {
     UnitDef {
@@ -98,29 +68,29 @@ const fn unit(name: &'static str, base: BaseUnit, display: &'static [DisplayUnit
 
 //                                          kg   m   s   A   K  rad
 pub const UNITS: &[UnitDef] = &[
-    unit("rad", BaseUnit::new(0, 0, 0, 0, 0, 1), &[DISPLAY_DEG]),
-    unit("rad/s", BaseUnit::new(0, 0, -1, 0, 0, 1), &[DISPLAY_DEG_S]),
-    unit("K", BaseUnit::new(0, 0, 0, 0, 1, 0), &[DISPLAY_DEGC]),
+    UnitDef::new("rad", BaseUnit::new(0, 0, 0, 0, 0, 1), &[DISPLAY_DEG]),
+    UnitDef::new("rad/s", BaseUnit::new(0, 0, -1, 0, 0, 1), &[DISPLAY_DEG_S]),
+    UnitDef::new("K", BaseUnit::new(0, 0, 0, 0, 1, 0), &[DISPLAY_DEGC]),
     unit(
         "Pa",
         BaseUnit::new(1, -1, -2, 0, 0, 0),
         &[DISPLAY_MPA, DISPLAY_GPA],
     ),
-    unit("Pa/K", BaseUnit::new(1, -1, -2, 0, -1, 0), &[DISPLAY_MPA_K]),
-    unit("A", BaseUnit::new(0, 0, 0, 1, 0, 0), &[]),
-    unit("kg", BaseUnit::new(1, 0, 0, 0, 0, 0), &[DISPLAY_G]),
-    unit("m", BaseUnit::new(0, 1, 0, 0, 0, 0), &[DISPLAY_MM]),
-    unit("s", BaseUnit::new(0, 0, 1, 0, 0, 0), &[DISPLAY_MS]),
-    unit("Ohm/m", BaseUnit::new(1, 1, -3, -2, 0, 0), &[]),
-    unit("kg/m3", BaseUnit::new(1, -3, 0, 0, 0, 0), &[]),
-    unit("J/(kg.K)", BaseUnit::new(0, 2, -2, 0, -1, 0), &[]),
-    unit("W/(m2.K)", BaseUnit::new(1, 0, -3, 0, -1, 0), &[]),
-    unit("N", BaseUnit::new(1, 1, -2, 0, 0, 0), &[]),
-    unit("N/m", BaseUnit::new(1, 0, -2, 0, 0, 0), &[]),
-    unit("N.s/m", BaseUnit::new(1, 0, -1, 0, 0, 0), &[]),
-    unit("kg.m2", BaseUnit::new(1, 2, 0, 0, 0, 0), &[]),
-    unit("m/s2", BaseUnit::new(0, 1, -2, 0, 0, 0), &[]),
-    unit("W", BaseUnit::new(1, 2, -3, 0, 0, 0), &[]),
+    UnitDef::new("Pa/K", BaseUnit::new(1, -1, -2, 0, -1, 0), &[DISPLAY_MPA_K]),
+    UnitDef::new("A", BaseUnit::new(0, 0, 0, 1, 0, 0), &[]),
+    UnitDef::new("kg", BaseUnit::new(1, 0, 0, 0, 0, 0), &[DISPLAY_G]),
+    UnitDef::new("m", BaseUnit::new(0, 1, 0, 0, 0, 0), &[DISPLAY_MM]),
+    UnitDef::new("s", BaseUnit::new(0, 0, 1, 0, 0, 0), &[DISPLAY_MS]),
+    UnitDef::new("Ohm/m", BaseUnit::new(1, 1, -3, -2, 0, 0), &[]),
+    UnitDef::new("kg/m3", BaseUnit::new(1, -3, 0, 0, 0, 0), &[]),
+    UnitDef::new("J/(kg.K)", BaseUnit::new(0, 2, -2, 0, -1, 0), &[]),
+    UnitDef::new("W/(m2.K)", BaseUnit::new(1, 0, -3, 0, -1, 0), &[]),
+    UnitDef::new("N", BaseUnit::new(1, 1, -2, 0, 0, 0), &[]),
+    UnitDef::new("N/m", BaseUnit::new(1, 0, -2, 0, 0, 0), &[]),
+    UnitDef::new("N.s/m", BaseUnit::new(1, 0, -1, 0, 0, 0), &[]),
+    UnitDef::new("kg.m2", BaseUnit::new(1, 2, 0, 0, 0, 0), &[]),
+    UnitDef::new("m/s2", BaseUnit::new(0, 1, -2, 0, 0, 0), &[]),
+    UnitDef::new("W", BaseUnit::new(1, 2, -3, 0, 0, 0), &[]),
 ];
 
 const fn p(

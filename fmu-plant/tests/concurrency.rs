@@ -32,22 +32,5 @@ fn finger(i: usize) -> Vec<f64> {
 
 #[test]
 fn concurrent_instances_equal_sequential_ones() {
-    let sequential: Vec<Vec<f64>> = (0..5).map(finger).collect();
-    let threads: Vec<_> = (0..5)
-        .map(|i| std::thread::spawn(move || finger(i)))
-        .collect();
-    let concurrent: Vec<Vec<f64>> = threads.into_iter().map(|t| t.join().unwrap()).collect();
-    for i in 0..5 {
-        assert!(
-            sequential[i]
-                .iter()
-                .zip(&concurrent[i])
-                .all(|(a, b)| a.to_bits() == b.to_bits()),
-            "finger {i} differs"
-        );
-    }
-    assert_ne!(
-        sequential[0], sequential[1],
-        "the fingers must differ to prove independence"
-    );
+    fmi2::fuzz::assert_concurrent_equals_sequential(5, finger);
 }

@@ -242,14 +242,36 @@ pub struct UnitDef {
     pub display: &'static [DisplayUnitDef],
 }
 
+impl UnitDef {
+    pub const fn new(
+        name: &'static str,
+        base: BaseUnit,
+        display: &'static [DisplayUnitDef],
+    ) -> Self {
+        UnitDef {
+            name,
+            base,
+            display,
+        }
+    }
+}
+
+impl DisplayUnitDef {
+    pub const fn scaled(name: &'static str, factor: f64) -> Self {
+        DisplayUnitDef {
+            name,
+            factor,
+            offset: 0.0,
+        }
+    }
+}
+
 pub const DEG_PER_RAD: f64 = 180.0 / std::f64::consts::PI;
 
-/// Display units shared by every model of the project.
-pub const DISPLAY_DEG: DisplayUnitDef = DisplayUnitDef {
-    name: "deg",
-    factor: DEG_PER_RAD,
-    offset: 0.0,
-};
+/// Display units shared by the models of the project.
+pub const DISPLAY_DEG: DisplayUnitDef = DisplayUnitDef::scaled("deg", DEG_PER_RAD);
+pub const DISPLAY_DEG_S: DisplayUnitDef = DisplayUnitDef::scaled("deg/s", DEG_PER_RAD);
+pub const DISPLAY_MS: DisplayUnitDef = DisplayUnitDef::scaled("ms", 1e3);
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DefaultExperiment {

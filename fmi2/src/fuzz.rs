@@ -572,6 +572,37 @@ pub fn to_json(name: &str, c: &Counts, seconds: f64) -> String {
     )
 }
 
+/// An instance initialized with `params`, and the callbacks that must outlive it.
+///
+/// # Safety
+/// `api` must be the exported functions of one FMU.
+unsafe fn ready(
+    api: &Api,
+    name: &str,
+    params: &[(u32, f64)],
+) -> (*mut c_void, Box<CallbackFunctions>) {
+    let cb = Box::new(callbacks());
+    let name = CString::new(name).unwrap();
+    let guid = CString::new(api.guid).unwrap();
+    let c = (api.instantiate)(
+        name.as_ptr(),
+        FMI2_CO_SIMULATION,
+        guid.as_ptr(),
+        ptr::null(),
+        &*cb,
+        0,
+        0,
+    );
+    assert!(!c.is_null());
+    assert_eq!((api.setup_experiment)(c, 0, 0.0, 0.0, 0, 0.0), OK);
+    assert_eq!((api.enter_initialization_mode)(c), OK);
+    for (vr, v) in params {
+        assert_eq!((api.set_real)(c, vr, 1, v), OK);
+    }
+    assert_eq!((api.exit_initialization_mode)(c), OK);
+    (c, cb)
+}
+
 /// Drive one instance through the C API: instantiate, initialize with `params`, then
 /// `n` steps of `h`, setting `inputs(k)` on `in_vrs` before each step and recording
 /// `out_vrs` after it. For the concurrency tests.
@@ -589,25 +620,7 @@ pub unsafe fn drive(
     n: usize,
     h: f64,
 ) -> Vec<f64> {
-    let cb = callbacks();
-    let name = CString::new(name).unwrap();
-    let guid = CString::new(api.guid).unwrap();
-    let c = (api.instantiate)(
-        name.as_ptr(),
-        FMI2_CO_SIMULATION,
-        guid.as_ptr(),
-        ptr::null(),
-        &cb,
-        0,
-        0,
-    );
-    assert!(!c.is_null());
-    assert_eq!((api.setup_experiment)(c, 0, 0.0, 0.0, 0, 0.0), OK);
-    assert_eq!((api.enter_initialization_mode)(c), OK);
-    for (vr, v) in params {
-        assert_eq!((api.set_real)(c, vr, 1, v), OK);
-    }
-    assert_eq!((api.exit_initialization_mode)(c), OK);
+    let (c, _cb) = ready(api, name, params);
     let mut out = Vec::with_capacity(n * out_vrs.len());
     let mut buf = vec![0.0; out_vrs.len()];
     for k in 0..n {
@@ -640,22 +653,7 @@ pub unsafe fn step_path_allocations(
     n: usize,
     allocs: impl Fn() -> usize,
 ) -> usize {
-    let cb = callbacks();
-    let name = CString::new("noalloc").unwrap();
-    let guid = CString::new(api.guid).unwrap();
-    let c = (api.instantiate)(
-        name.as_ptr(),
-        FMI2_CO_SIMULATION,
-        guid.as_ptr(),
-        ptr::null(),
-        &cb,
-        0,
-        0,
-    );
-    assert!(!c.is_null());
-    assert_eq!((api.setup_experiment)(c, 0, 0.0, 0.0, 0, 0.0), OK);
-    assert_eq!((api.enter_initialization_mode)(c), OK);
-    assert_eq!((api.exit_initialization_mode)(c), OK);
+    let (c, _cb) = ready(api, "noalloc", &[]);
     let values: Vec<Vec<f64>> = (0..n).map(&inputs).collect();
     let mut out = vec![0.0; out_vrs.len()];
     let before = allocs();

@@ -12,7 +12,11 @@ fn step_path_does_not_allocate() {
     let api = fmu_plant::fmi2_exports::api();
     let inputs = |k: usize| {
         vec![
-            if (k / 200) % 2 == 0 { 0.3 } else { 0.0 },
+            if (k / 200).is_multiple_of(2) {
+                0.3
+            } else {
+                0.0
+            },
             0.05,
             if k > 1500 { 0.1 } else { 0.0 },
         ]

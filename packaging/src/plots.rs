@@ -54,6 +54,42 @@ fn range(curves: &[Curve]) -> (f64, f64) {
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
+/// The corner of the plot where the legend covers the fewest curve points.
+fn legend_corner(
+    curves: &[Curve],
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> SeriesLabelPosition {
+    let corners = [
+        (SeriesLabelPosition::UpperRight, true, true),
+        (SeriesLabelPosition::LowerRight, true, false),
+        (SeriesLabelPosition::UpperLeft, false, true),
+        (SeriesLabelPosition::LowerLeft, false, false),
+    ];
+    let covered = |right: bool, upper: bool| {
+        let (bx0, bx1) = if right {
+            (x1 - 0.22 * (x1 - x0), x1)
+        } else {
+            (x0, x0 + 0.22 * (x1 - x0))
+        };
+        let (by0, by1) = if upper {
+            (y1 - 0.3 * (y1 - y0), y1)
+        } else {
+            (y0, y0 + 0.3 * (y1 - y0))
+        };
+        curves
+            .iter()
+            .flat_map(|c| c.x.iter().zip(&c.y))
+            .filter(|(x, y)| (bx0..=bx1).contains(*x) && (by0..=by1).contains(*y))
+            .count()
+    };
+    corners
+        .into_iter()
+        .min_by_key(|&(_, r, u)| covered(r, u))
+        .map(|c| c.0)
+        .unwrap()
+}
+
 fn panel(
     area: &Area,
     title: &str,
@@ -105,7 +141,7 @@ fn panel(
         .label_font(("sans-serif", 14))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
+        .position(legend_corner(curves, (x0, x1), (y0, y1)))
         .draw()
         .map_err(|e| e.to_string())?;
     Ok(())

@@ -542,7 +542,7 @@ impl<M: Model> Instance<M> {
         if !t.is_finite() || (t - now).abs() > STEP_RTOL * now.abs().max(h) {
             return self.error(&format!(
                 "fmi2DoStep: currentCommunicationPoint = {t:?} does not match the instance time {now:?} \
-                 (relative tolerance {STEP_RTOL})"
+                 (relative tolerance {STEP_RTOL:e})"
             ));
         }
         let mut clock = self.clock;

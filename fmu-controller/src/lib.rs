@@ -363,7 +363,7 @@ impl Model for AnftsmcController {
         match self.samples(h) {
             Some(_) => Ok(()),
             None => Err(format!(
-                "the controller samples at Ts = {} s: the step must be a whole multiple of Ts (within {} relative)",
+                "the controller samples at Ts = {} s: the step must be a whole multiple of Ts (within {:e} relative)",
                 self.c.g.ts,
                 fmi2::STEP_RTOL
             )),

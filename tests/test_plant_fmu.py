@@ -313,3 +313,13 @@ def test_unsupported_functions_return_error_with_reason():
     assert inst.raw("fmi2EnterEventMode") == ERROR
     assert "Co-Simulation only" in inst.messages()
     inst.free()
+
+
+def test_n_sub_below_the_stability_minimum_warns():
+    inst = Fmu.get(PLANT).instance()
+    inst.s.setupExperiment(startTime=0.0)
+    inst.s.enterInitializationMode()
+    inst.set(n_sub=1)
+    assert inst.raw("fmi2ExitInitializationMode") == 1  # fmi2Warning: accepted, but said
+    assert "hard minimum 2" in inst.messages()
+    inst.free()

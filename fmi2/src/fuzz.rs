@@ -20,6 +20,7 @@ use crate::export::Api;
 use crate::types::{CallbackFunctions, FmuStatePtr, LoggerFn, FMI2_CO_SIMULATION};
 
 const OK: c_int = 0;
+const WARNING: c_int = 1;
 const ERROR: c_int = 3;
 const FATAL: c_int = 4;
 
@@ -240,17 +241,18 @@ impl Runner<'_> {
             }
             Op::Exit => {
                 let s = (api.exit_initialization_mode)(c);
-                // the parameter set may be refused: OK or Error are both legal answers
+                // the parameter set may be refused (Error) or doubtful (Warning, e.g. the
+                // plant's n_sub = 1): all three are legal answers
                 self.expect(
                     op,
                     s,
                     if self.in_states(&[Init]) {
-                        &[OK, ERROR]
+                        &[OK, WARNING, ERROR]
                     } else {
                         only_error
                     },
                 )?;
-                if s == OK {
+                if s == OK || s == WARNING {
                     self.st = Step;
                 }
             }

@@ -100,8 +100,14 @@ pub const LOG_CATEGORIES: &[(&str, &str)] = &[
         "logEvents",
         "Model events: phase-branch switches and slack/taut changes, saturation changes",
     ),
-    ("logStatusWarning", "Messages with status fmi2Warning"),
-    ("logStatusDiscard", "Messages with status fmi2Discard"),
+    (
+        "logStatusWarning",
+        "Messages with status fmi2Warning (always delivered)",
+    ),
+    (
+        "logStatusDiscard",
+        "Messages with status fmi2Discard (always delivered)",
+    ),
     (
         "logStatusError",
         "Messages with status fmi2Error (always delivered)",
@@ -152,11 +158,12 @@ impl Logger {
             && (self.categories & (1 << category) != 0 || self.categories & (1 << CAT_ALL) != 0)
     }
 
-    /// Errors and fatals are always delivered; everything else only when its
-    /// category is enabled. `%` is escaped because the host treats it as a format.
+    /// Warnings, discards, errors and fatals are always delivered: they tell the user
+    /// what went wrong. Model events (fmi2OK) only when their category is enabled.
+    /// `%` is escaped because the host treats the message as a printf format.
     pub fn log(&self, status: Status, category: usize, message: &str) {
         let Some(cb) = self.callback else { return };
-        if status < Status::Error && !self.enabled(category) {
+        if status < Status::Warning && !self.enabled(category) {
             return;
         }
         let msg = to_cstring(&message.replace('%', "%%"));
@@ -529,7 +536,14 @@ impl<M: Model> Instance<M> {
         }
         self.init_dirty = false;
         self.phase = Phase::StepComplete;
-        Status::Ok
+        match self.model.warning() {
+            Some(w) => {
+                self.log
+                    .status(Status::Warning, &format!("fmi2ExitInitializationMode: {w}"));
+                Status::Warning
+            }
+            None => Status::Ok,
+        }
     }
 
     pub fn do_step(&mut self, t: f64, h: f64) -> Status {

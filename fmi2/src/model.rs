@@ -142,6 +142,12 @@ pub trait Model: Clone + Default + Send + 'static {
     /// initial output) refuses fmi2ExitInitializationMode.
     fn initialize(&mut self) -> Result<(), String>;
 
+    /// A valid but doubtful parameter set (e.g. beyond a stability limit): the message is
+    /// logged and fmi2ExitInitializationMode returns fmi2Warning.
+    fn warning(&self) -> Option<String> {
+        None
+    }
+
     /// A tunable parameter changed in step mode and the new set passed `validate`.
     fn tunables_changed(&mut self) {}
 

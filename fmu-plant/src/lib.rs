@@ -301,6 +301,16 @@ impl Model for SmaFingerPlant {
         self.plant.p.validate()
     }
 
+    fn warning(&self) -> Option<String> {
+        (self.plant.p.n_sub < 2).then(|| {
+            format!(
+                "n_sub = {}: below the hard minimum 2 of MODEL_SPEC 3.10; one RK4 step per 5 ms exceeds the \
+                 stability limit of the -720 1/s damper mode and diverges",
+                self.plant.p.n_sub
+            )
+        })
+    }
+
     fn initialize(&mut self) -> Result<(), String> {
         self.plant.reset_state();
         self.last_mode = self.mode().code();

@@ -115,7 +115,7 @@ pub fn html(md: &FmiModelDescription, intro_html: &str) -> String {
         out.push_str("</table>\n");
     }
     if let Some(u) = &md.unit_definitions {
-        out.push_str("<h2>Units</h2>\n<table>\n<tr><th>unit</th><th>SI factor</th><th>offset</th><th>display units</th></tr>\n");
+        out.push_str("<h2>Unit definitions</h2>\n<table>\n<tr><th>unit</th><th>SI factor</th><th>offset</th><th>display units</th></tr>\n");
         for unit in &u.units {
             let (f, o) = unit
                 .base_unit

@@ -123,7 +123,7 @@ pub fn get_version() -> *const c_char {
 /// Model Exchange, a wrong GUID or missing arguments.
 #[allow(clippy::too_many_arguments)] // fmi2Instantiate's seven C arguments plus the GUID
 pub unsafe fn instantiate<M: Model>(
-    guid: &'static str,
+    guid: fn() -> &'static str,
     name: FmiString,
     fmu_type: c_int,
     fmu_guid: FmiString,
@@ -133,6 +133,8 @@ pub unsafe fn instantiate<M: Model>(
     logging_on: Boolean,
 ) -> Component {
     let r = catch_unwind(AssertUnwindSafe(|| {
+        // the GUID is computed (once) here, under catch_unwind like everything else
+        let guid = guid();
         let callbacks = functions.as_ref();
         let inst_name = str_arg(name).unwrap_or("");
         let log = Logger::new(

@@ -130,7 +130,7 @@ macro_rules! export_fmu {
             /// so packaging writes exactly what the binary checks its GUID against.
             #[no_mangle]
             pub extern "C" fn smafmu_model_description() -> *const c_char {
-                description().xml.as_ptr()
+                std::panic::catch_unwind(|| description().xml.as_ptr()).unwrap_or(std::ptr::null())
             }
 
             #[no_mangle]
@@ -161,14 +161,7 @@ macro_rules! export_fmu {
                 logging_on: Boolean,
             ) -> Component {
                 abi::instantiate::<M>(
-                    guid(),
-                    name,
-                    fmu_type,
-                    fmu_guid,
-                    resources,
-                    functions,
-                    visible,
-                    logging_on,
+                    guid, name, fmu_type, fmu_guid, resources, functions, visible, logging_on,
                 )
             }
             #[no_mangle]

@@ -48,7 +48,14 @@ pub fn description_of(lib: &Path) -> Result<String, String> {
         let f: libloading::Symbol<unsafe extern "C" fn() -> *const std::ffi::c_char> = l
             .get(b"smafmu_model_description")
             .map_err(|e| format!("{}: {e}", lib.display()))?;
-        let xml = std::ffi::CStr::from_ptr(f())
+        let p = f();
+        if p.is_null() {
+            return Err(format!(
+                "{}: the library could not produce its modelDescription",
+                lib.display()
+            ));
+        }
+        let xml = std::ffi::CStr::from_ptr(p)
             .to_str()
             .map_err(|e| e.to_string())?
             .to_owned();

@@ -174,7 +174,7 @@ pub fn closed_loop_metrics(
             let s = step_metrics(y, sc.theta0_deg, r_new, window(0.0, 30.0), 10.0);
             out.push(("overshoot".into(), "deg", Some(s.overshoot), true));
             out.push((
-                "settling time (0.5 deg band; blank = not settled)".into(),
+                "settling time (0.5 deg band)".into(),
                 "s",
                 s.settling_time,
                 true,
@@ -434,7 +434,11 @@ fn claims(id: &str) -> &'static [(&'static str, &'static str)] {
         "exp_d_step" => &[
             ("ANFTSMC has a smaller step overshoot", "overshoot"),
             (
-                "ANFTSMC chatters less",
+                "ANFTSMC chatters less (whole run)",
+                "control total variation |",
+            ),
+            (
+                "ANFTSMC chatters less (t >= 20 s)",
                 "control total variation, t >= 20 s",
             ),
         ],
@@ -499,7 +503,11 @@ pub fn report(suite: &Suite, tool_version: &str, ctrl_params: &str, plant_params
                 "\n| the paper reports | metric | in this simulation |\n|---|---|---|"
             );
             for (claim, metric) in cl {
-                let row = o.metrics.iter().find(|m| m.name.starts_with(metric));
+                // a trailing " |" asks for the metric of exactly that name
+                let row = match metric.strip_suffix(" |") {
+                    Some(exact) => o.metrics.iter().find(|m| m.name == exact),
+                    None => o.metrics.iter().find(|m| m.name.starts_with(metric)),
+                };
                 let holds = row.map(|r| {
                     let a = r.values[0].unwrap_or(f64::INFINITY);
                     let b = r.values.get(1).copied().flatten().unwrap_or(f64::INFINITY);
@@ -514,7 +522,7 @@ pub fn report(suite: &Suite, tool_version: &str, ctrl_params: &str, plant_params
                 let _ = writeln!(
                     s,
                     "| {claim} | {} | {} |",
-                    cell(metric),
+                    cell(metric.trim_end_matches(" |")),
                     holds.unwrap_or("n/a")
                 );
             }

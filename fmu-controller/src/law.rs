@@ -133,27 +133,18 @@ impl Gains {
                 g.beta1, g.beta2, g.beta3
             ));
         }
-        let positive = [
-            ("k1", g.k1),
-            ("k2", g.k2),
-            ("k3", g.k3),
-            ("l1", g.l1),
-            ("l2", g.l2),
-            ("l3", g.l3),
-            ("c1", g.c1),
-            ("s_delta", g.s_delta),
-            ("ea_min", g.ea_min),
-            ("Ts", g.ts),
-            ("omega_r", g.omega_r),
-            ("K", g.k_esmc),
-            ("g_hat", g.g_hat),
-            ("alpha1", g.alpha[0]),
-            ("alpha2", g.alpha[1]),
-            ("alpha3", g.alpha[2]),
-            ("alpha4", g.alpha[3]),
-            ("eps_a", g.eps_a),
+        // §4.11: every gain is > 0 except these, which have rules of their own below.
+        const OWN_RULES: [&str; 7] = [
+            "vgeso_omega",
+            "beta1",
+            "beta2",
+            "beta3",
+            "psi",
+            "u_min",
+            "u_max",
         ];
-        for (n, v) in positive {
+        let positive = reals.iter().filter(|(n, _)| !OWN_RULES.contains(n));
+        for &(n, v) in positive {
             if v <= 0.0 {
                 return Err(format!("{n} = {v}: must be > 0"));
             }

@@ -261,19 +261,21 @@ impl Params {
     pub fn derive(&self) -> Derived {
         let area = PI * self.d * self.d / 4.0;
         let e_r_l0 = self.e * self.r / self.l0;
+        let mass = self.rho * area;
+        let surface = PI * self.d;
         let sigma_ref = self.f_l0 * self.r_l / (area * self.r);
         let mut d = Derived {
             area,
-            mass: self.rho * area,
-            surface: PI * self.d,
+            mass,
+            surface,
             e_r_l0,
             sigma_ref,
             c_theta: self.c * self.r * self.r,
             a_a: PI / (self.af - self.a_s),
             a_m: PI / (self.ms - self.mf),
             delta_pre: 0.0,
-            m_cp: self.rho * area * self.cp,
-            h_ac: self.h * (PI * self.d),
+            m_cp: mass * self.cp,
+            h_ac: self.h * surface,
             xi_t_a: 1.0 - self.theta_t / self.ca,
             e_ca: self.e / self.ca,
             xi_t_m: 1.0 - self.theta_t / self.cm,

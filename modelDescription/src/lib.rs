@@ -3,6 +3,7 @@
 
 pub mod doc;
 pub mod table;
+pub mod units;
 pub mod xml;
 
 pub use table::*;

@@ -266,13 +266,6 @@ impl DisplayUnitDef {
     }
 }
 
-pub const DEG_PER_RAD: f64 = 180.0 / std::f64::consts::PI;
-
-/// Display units shared by the models of the project.
-pub const DISPLAY_DEG: DisplayUnitDef = DisplayUnitDef::scaled("deg", DEG_PER_RAD);
-pub const DISPLAY_DEG_S: DisplayUnitDef = DisplayUnitDef::scaled("deg/s", DEG_PER_RAD);
-pub const DISPLAY_MS: DisplayUnitDef = DisplayUnitDef::scaled("ms", 1e3);
-
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DefaultExperiment {
     pub start_time: f64,
@@ -297,7 +290,6 @@ pub struct ModelInfo {
     pub description: &'static str,
     pub author: &'static str,
     pub version: &'static str,
-    pub units: &'static [UnitDef],
     pub log_categories: &'static [(&'static str, &'static str)],
     pub default_experiment: DefaultExperiment,
     pub capabilities: Capabilities,

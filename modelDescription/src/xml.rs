@@ -362,8 +362,9 @@ pub fn build(
     structure: Structure,
     guid: &str,
 ) -> FmiModelDescription {
-    let units = info
-        .units
+    let used = crate::units::used(vars.iter().filter_map(|v| v.unit))
+        .unwrap_or_else(|e| panic!("{}: {e}", info.model_name));
+    let units = used
         .iter()
         .map(|u| {
             let nz = |e: i32| (e != 0).then_some(e);

@@ -1,7 +1,8 @@
 //! The 44 FMI 2.0 functions as generic Rust functions over a [`Model`]. The
 //! `export_fmu!` macro gives each one its C name. Every body runs under
-//! `catch_unwind`; every pointer is checked before use; every call is checked
-//! against the state machine.
+//! `catch_unwind`; every handle is checked against the registry of live instances and
+//! every array length against a bound before use; every call is checked against the
+//! state machine.
 
 use std::any::Any;
 use std::ffi::{c_char, c_int, CStr};
@@ -10,10 +11,26 @@ use std::ptr;
 
 use model_description::VarType;
 
-use crate::instance::{mask, Instance, Logger, Phase, Value, INSTANCE_MAGIC};
+use crate::instance::Instance;
+use crate::logger::Logger;
 use crate::model::Model;
+use crate::phase::{mask, Phase};
+use crate::registry::Registry;
 use crate::state::Snapshot;
 use crate::types::*;
+use crate::values::Value;
+
+/// What `export_fmu!` adds to a model: its own registry of live instances and its GUID.
+pub trait Exported: Model {
+    fn registry() -> &'static Registry;
+    fn guid() -> &'static str;
+}
+
+/// The longest array a host may pass: each variable at most 16 times per call. Beyond
+/// that the length is taken for garbage and refused before any element is read.
+pub fn max_array_len<M: Model>() -> usize {
+    16 * M::variables().len().max(8)
+}
 
 fn panic_text(p: &Box<dyn Any + Send>) -> String {
     if let Some(s) = p.downcast_ref::<&str>() {
@@ -25,43 +42,35 @@ fn panic_text(p: &Box<dyn Any + Send>) -> String {
     }
 }
 
-/// SAFETY (caller): `c` is NULL or a pointer returned by `instantiate::<M>`.
-unsafe fn instance<'a, M: Model>(c: Component) -> Option<&'a mut Instance<M>> {
-    if c.is_null() {
-        return None;
-    }
-    let inst = &mut *(c as *mut Instance<M>);
-    // A freed or foreign pointer usually fails this check instead of corrupting memory.
-    (inst.magic == INSTANCE_MAGIC).then_some(inst)
-}
-
-/// Run `f` on the instance if `fname` may be called in its current state, under
-/// catch_unwind, and apply FMI status escalation: fmi2Error moves the instance to the
-/// error state, a panic becomes fmi2Fatal.
-unsafe fn with<M: Model>(
+/// Run `f` on the instance behind `c` if it is live, not already in a call, and `fname`
+/// may be called in its current state; under catch_unwind, with FMI status escalation:
+/// fmi2Error moves the instance to the error state, a panic makes it fmi2Fatal.
+unsafe fn with<M: Exported>(
     c: Component,
     fname: &str,
     allowed: u32,
     f: impl FnOnce(&mut Instance<M>) -> Status,
 ) -> c_int {
-    let Some(inst) = instance::<M>(c) else {
-        return Status::Error as c_int; // no instance, so no logger to tell
+    // Not a live instance, or re-entered from the host's logger: refused without touching
+    // the memory behind `c` (so there is no logger to tell).
+    let Ok(guard) = M::registry().acquire(c) else {
+        return Status::Error as c_int;
     };
+    // SAFETY: the registry hands out each live instance to one call at a time.
+    let inst = &mut *(guard.ptr() as *mut Instance<M>);
     if inst.phase == Phase::Fatal {
         inst.log.status(
             Status::Fatal,
-            &format!("{fname}: the instance is unusable after an earlier fmi2Fatal"),
+            &format!("{fname}: the instance is unusable after an earlier fmi2Fatal; free it"),
         );
         return Status::Fatal as c_int;
     }
     if allowed & inst.phase as u32 == 0 {
-        inst.log.status(
-            Status::Error,
-            &format!(
-                "{fname}: illegal call sequence: not allowed in state {}",
-                inst.phase.name()
-            ),
-        );
+        let msg = inst.illegal_call(fname);
+        inst.log.status(Status::Error, &msg);
+        if inst.phase != Phase::Error {
+            inst.last_error = Some(msg);
+        }
         inst.phase = Phase::Error;
         return Status::Error as c_int;
     }
@@ -79,28 +88,38 @@ unsafe fn with<M: Model>(
     if status == Status::Error {
         inst.phase = Phase::Error;
     }
+    drop(guard);
     status as c_int
 }
 
-/// A slice from a C array, or None when the pointer is NULL with n > 0.
-unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
+/// A slice from a C array: None when the pointer is NULL (or misaligned) with n > 0, or
+/// when n exceeds `max`.
+unsafe fn slice<'a, T>(p: *const T, n: usize, max: usize) -> Option<&'a [T]> {
     if n == 0 {
         Some(&[])
-    } else if p.is_null() {
+    } else if p.is_null() || !p.is_aligned() || n > max {
         None
     } else {
         Some(std::slice::from_raw_parts(p, n))
     }
 }
 
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
+unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, max: usize) -> Option<&'a mut [T]> {
     if n == 0 {
         Some(&mut [])
-    } else if p.is_null() {
+    } else if p.is_null() || !p.is_aligned() || n > max {
         None
     } else {
         Some(std::slice::from_raw_parts_mut(p, n))
     }
+}
+
+fn bad_arrays<M: Model>(fname: &str, n: usize) -> String {
+    format!(
+        "{fname}: vr[] or value[] is NULL or misaligned with nvr = {n}, or nvr exceeds {} \
+         (16 times the number of variables)",
+        max_array_len::<M>()
+    )
 }
 
 unsafe fn str_arg<'a>(p: *const c_char) -> Option<&'a str> {
@@ -121,9 +140,7 @@ pub fn get_version() -> *const c_char {
 
 /// fmi2Instantiate. Returns NULL (with the reason logged when a logger was given) for
 /// Model Exchange, a wrong GUID or missing arguments.
-#[allow(clippy::too_many_arguments)] // fmi2Instantiate's seven C arguments plus the GUID
-pub unsafe fn instantiate<M: Model>(
-    guid: fn() -> &'static str,
+pub unsafe fn instantiate<M: Exported>(
     name: FmiString,
     fmu_type: c_int,
     fmu_guid: FmiString,
@@ -134,8 +151,12 @@ pub unsafe fn instantiate<M: Model>(
 ) -> Component {
     let r = catch_unwind(AssertUnwindSafe(|| {
         // the GUID is computed (once) here, under catch_unwind like everything else
-        let guid = guid();
-        let callbacks = functions.as_ref();
+        let guid = M::guid();
+        let callbacks = if functions.is_aligned() {
+            functions.as_ref()
+        } else {
+            None
+        };
         let inst_name = str_arg(name).unwrap_or("");
         let log = Logger::new(
             callbacks,
@@ -176,34 +197,55 @@ pub unsafe fn instantiate<M: Model>(
             }
         }
         // The resource location is not needed (no resources): NULL, "", file:/ ... all accepted.
-        let inst = Box::new(Instance::<M>::new(
+        let inst = Box::into_raw(Box::new(Instance::<M>::new(
             inst_name,
             callbacks,
             logging_on != 0,
             guid,
-        ));
-        Box::into_raw(inst) as Component
+        )));
+        match M::registry().register(inst as Component) {
+            Some(handle) => handle,
+            None => {
+                drop(Box::from_raw(inst));
+                log.status(
+                    Status::Error,
+                    &format!(
+                        "fmi2Instantiate: {} instances of {} are alive in this process, the most it keeps; free one first",
+                        crate::registry::CAPACITY,
+                        M::INFO.model_identifier
+                    ),
+                );
+                ptr::null_mut()
+            }
+        }
     }));
     r.unwrap_or(ptr::null_mut())
 }
 
-pub unsafe fn free_instance<M: Model>(c: Component) {
+/// fmi2FreeInstance: a handle that is not live (freed already, or never issued) is a no-op,
+/// and so is a call from the host's logger during another call on the same instance.
+pub unsafe fn free_instance<M: Exported>(c: Component) {
     let _ = catch_unwind(AssertUnwindSafe(|| {
-        if instance::<M>(c).is_some() {
-            drop(Box::from_raw(c as *mut Instance<M>));
+        if let Ok(guard) = M::registry().acquire(c) {
+            let p = M::registry().unregister(guard);
+            drop(Box::from_raw(p as *mut Instance<M>));
         }
     }));
 }
 
-pub unsafe fn set_debug_logging<M: Model>(
+pub unsafe fn set_debug_logging<M: Exported>(
     c: Component,
     on: Boolean,
     n: usize,
     categories: *const FmiString,
 ) -> c_int {
     with::<M>(c, "fmi2SetDebugLogging", mask::ANY_BUT_FATAL, |inst| {
-        let Some(cats) = slice(categories, n) else {
-            return inst.error("fmi2SetDebugLogging: categories is NULL but nCategories > 0");
+        let max = 16 * crate::logger::LOG_CATEGORIES.len();
+        let Some(cats) = slice(categories, n, max) else {
+            return inst.error(&format!(
+                "fmi2SetDebugLogging: categories is NULL or misaligned with nCategories = {n} > 0, or \
+                 nCategories exceeds {max}"
+            ));
         };
         let mut names = Vec::with_capacity(n);
         for &p in cats {
@@ -219,7 +261,7 @@ pub unsafe fn set_debug_logging<M: Model>(
     })
 }
 
-pub unsafe fn setup_experiment<M: Model>(
+pub unsafe fn setup_experiment<M: Exported>(
     c: Component,
     tol_defined: Boolean,
     tol: f64,
@@ -236,27 +278,27 @@ pub unsafe fn setup_experiment<M: Model>(
     })
 }
 
-pub unsafe fn enter_initialization_mode<M: Model>(c: Component) -> c_int {
+pub unsafe fn enter_initialization_mode<M: Exported>(c: Component) -> c_int {
     with::<M>(c, "fmi2EnterInitializationMode", mask::ENTER_INIT, |i| {
         i.enter_initialization_mode()
     })
 }
 
-pub unsafe fn exit_initialization_mode<M: Model>(c: Component) -> c_int {
+pub unsafe fn exit_initialization_mode<M: Exported>(c: Component) -> c_int {
     with::<M>(c, "fmi2ExitInitializationMode", mask::EXIT_INIT, |i| {
         i.exit_initialization_mode()
     })
 }
 
-pub unsafe fn terminate<M: Model>(c: Component) -> c_int {
+pub unsafe fn terminate<M: Exported>(c: Component) -> c_int {
     with::<M>(c, "fmi2Terminate", mask::TERMINATE, |i| i.terminate())
 }
 
-pub unsafe fn reset<M: Model>(c: Component) -> c_int {
+pub unsafe fn reset<M: Exported>(c: Component) -> c_int {
     with::<M>(c, "fmi2Reset", mask::FREE_RESET, |i| i.reset())
 }
 
-unsafe fn get_values<M: Model, T>(
+unsafe fn get_values<M: Exported, T>(
     c: Component,
     fname: &str,
     ty: VarType,
@@ -266,8 +308,9 @@ unsafe fn get_values<M: Model, T>(
     conv: impl Fn(Value) -> T,
 ) -> c_int {
     with::<M>(c, fname, mask::GET, |inst| {
-        let (Some(vrs), Some(out)) = (slice(vr, n), slice_mut(out, n)) else {
-            return inst.error(&format!("{fname}: vr[] or value[] is NULL with nvr = {n}"));
+        let max = max_array_len::<M>();
+        let (Some(vrs), Some(out)) = (slice(vr, n, max), slice_mut(out, n, max)) else {
+            return inst.error(&bad_arrays::<M>(fname, n));
         };
         for (i, &r) in vrs.iter().enumerate() {
             match inst.get(r, ty, fname) {
@@ -279,7 +322,7 @@ unsafe fn get_values<M: Model, T>(
     })
 }
 
-pub unsafe fn get_real<M: Model>(
+pub unsafe fn get_real<M: Exported>(
     c: Component,
     vr: *const ValueReference,
     n: usize,
@@ -291,7 +334,7 @@ pub unsafe fn get_real<M: Model>(
     })
 }
 
-pub unsafe fn get_integer<M: Model>(
+pub unsafe fn get_integer<M: Exported>(
     c: Component,
     vr: *const ValueReference,
     n: usize,
@@ -311,7 +354,7 @@ pub unsafe fn get_integer<M: Model>(
     )
 }
 
-pub unsafe fn get_boolean<M: Model>(
+pub unsafe fn get_boolean<M: Exported>(
     c: Component,
     vr: *const ValueReference,
     n: usize,
@@ -332,29 +375,30 @@ pub unsafe fn get_boolean<M: Model>(
 }
 
 /// No String variables: nvr = 0 is fine, any value reference is unknown.
-pub unsafe fn get_string<M: Model>(
+pub unsafe fn get_string<M: Exported>(
     c: Component,
     vr: *const ValueReference,
     n: usize,
     v: *mut FmiString,
 ) -> c_int {
     with::<M>(c, "fmi2GetString", mask::GET, |inst| {
-        if slice(vr, n).is_none() || slice_mut(v, n).is_none() {
-            return inst.error(&format!(
-                "fmi2GetString: vr[] or value[] is NULL with nvr = {n}"
-            ));
+        let max = max_array_len::<M>();
+        let Some(vrs) = slice(vr, n, max) else {
+            return inst.error(&bad_arrays::<M>("fmi2GetString", n));
+        };
+        if slice_mut(v, n, max).is_none() {
+            return inst.error(&bad_arrays::<M>("fmi2GetString", n));
         }
-        if n > 0 {
+        if let Some(first) = vrs.first() {
             return inst.error(&format!(
-                "fmi2GetString: unknown value reference {} (this FMU has no String variables)",
-                *vr
+                "fmi2GetString: unknown value reference {first} (this FMU has no String variables)"
             ));
         }
         Status::Ok
     })
 }
 
-unsafe fn set_values<M: Model, T: Copy>(
+unsafe fn set_values<M: Exported, T: Copy>(
     c: Component,
     fname: &str,
     vr: *const ValueReference,
@@ -363,14 +407,15 @@ unsafe fn set_values<M: Model, T: Copy>(
     conv: impl Fn(T) -> Value,
 ) -> c_int {
     with::<M>(c, fname, mask::SET, |inst| {
-        let (Some(vrs), Some(vals)) = (slice(vr, n), slice(vals, n)) else {
-            return inst.error(&format!("{fname}: vr[] or value[] is NULL with nvr = {n}"));
+        let max = max_array_len::<M>();
+        let (Some(vrs), Some(vals)) = (slice(vr, n, max), slice(vals, n, max)) else {
+            return inst.error(&bad_arrays::<M>(fname, n));
         };
         inst.set(vrs, |i| conv(vals[i]), fname)
     })
 }
 
-pub unsafe fn set_real<M: Model>(
+pub unsafe fn set_real<M: Exported>(
     c: Component,
     vr: *const ValueReference,
     n: usize,
@@ -379,7 +424,7 @@ pub unsafe fn set_real<M: Model>(
     set_values::<M, f64>(c, "fmi2SetReal", vr, n, v, Value::Real)
 }
 
-pub unsafe fn set_integer<M: Model>(
+pub unsafe fn set_integer<M: Exported>(
     c: Component,
     vr: *const ValueReference,
     n: usize,
@@ -388,7 +433,7 @@ pub unsafe fn set_integer<M: Model>(
     set_values::<M, Integer>(c, "fmi2SetInteger", vr, n, v, Value::Integer)
 }
 
-pub unsafe fn set_boolean<M: Model>(
+pub unsafe fn set_boolean<M: Exported>(
     c: Component,
     vr: *const ValueReference,
     n: usize,
@@ -397,32 +442,33 @@ pub unsafe fn set_boolean<M: Model>(
     set_values::<M, Boolean>(c, "fmi2SetBoolean", vr, n, v, |b| Value::Boolean(b != 0))
 }
 
-pub unsafe fn set_string<M: Model>(
+pub unsafe fn set_string<M: Exported>(
     c: Component,
     vr: *const ValueReference,
     n: usize,
     v: *const FmiString,
 ) -> c_int {
     with::<M>(c, "fmi2SetString", mask::SET, |inst| {
-        if slice(vr, n).is_none() || slice(v, n).is_none() {
-            return inst.error(&format!(
-                "fmi2SetString: vr[] or value[] is NULL with nvr = {n}"
-            ));
+        let max = max_array_len::<M>();
+        let Some(vrs) = slice(vr, n, max) else {
+            return inst.error(&bad_arrays::<M>("fmi2SetString", n));
+        };
+        if slice(v, n, max).is_none() {
+            return inst.error(&bad_arrays::<M>("fmi2SetString", n));
         }
-        if n > 0 {
+        if let Some(first) = vrs.first() {
             return inst.error(&format!(
-                "fmi2SetString: unknown value reference {} (this FMU has no String variables)",
-                *vr
+                "fmi2SetString: unknown value reference {first} (this FMU has no String variables)"
             ));
         }
         Status::Ok
     })
 }
 
-pub unsafe fn get_fmu_state<M: Model>(c: Component, state: *mut FmuStatePtr) -> c_int {
+pub unsafe fn get_fmu_state<M: Exported>(c: Component, state: *mut FmuStatePtr) -> c_int {
     with::<M>(c, "fmi2GetFMUstate", mask::GET_FMU_STATE, |inst| {
-        if state.is_null() {
-            return inst.error("fmi2GetFMUstate: FMUstate is NULL");
+        if state.is_null() || !state.is_aligned() {
+            return inst.error("fmi2GetFMUstate: FMUstate is NULL or misaligned");
         }
         let snap = inst.snapshot();
         let p = *state as *mut Snapshot<M>;
@@ -440,23 +486,23 @@ pub unsafe fn get_fmu_state<M: Model>(c: Component, state: *mut FmuStatePtr) -> 
     })
 }
 
-pub unsafe fn set_fmu_state<M: Model>(c: Component, state: FmuStatePtr) -> c_int {
+pub unsafe fn set_fmu_state<M: Exported>(c: Component, state: FmuStatePtr) -> c_int {
     with::<M>(c, "fmi2SetFMUstate", mask::FMU_STATE, |inst| {
         let p = state as *mut Snapshot<M>;
         if !inst.owns(p) {
             return inst
                 .error("fmi2SetFMUstate: FMUstate is NULL or was not created by this instance");
         }
-        let snap = (*p).clone();
+        let snap = *p;
         inst.restore(&snap);
         Status::Ok
     })
 }
 
-pub unsafe fn free_fmu_state<M: Model>(c: Component, state: *mut FmuStatePtr) -> c_int {
+pub unsafe fn free_fmu_state<M: Exported>(c: Component, state: *mut FmuStatePtr) -> c_int {
     with::<M>(c, "fmi2FreeFMUstate", mask::FMU_STATE, |inst| {
-        if state.is_null() {
-            return inst.error("fmi2FreeFMUstate: FMUstate is NULL");
+        if state.is_null() || !state.is_aligned() {
+            return inst.error("fmi2FreeFMUstate: FMUstate is NULL or misaligned");
         }
         let p = *state as *mut Snapshot<M>;
         if p.is_null() {
@@ -472,22 +518,25 @@ pub unsafe fn free_fmu_state<M: Model>(c: Component, state: *mut FmuStatePtr) ->
     })
 }
 
-pub unsafe fn serialized_fmu_state_size<M: Model>(
+pub unsafe fn serialized_fmu_state_size<M: Exported>(
     c: Component,
     state: FmuStatePtr,
     size: *mut usize,
 ) -> c_int {
     with::<M>(c, "fmi2SerializedFMUstateSize", mask::FMU_STATE, |inst| {
         let p = state as *mut Snapshot<M>;
-        if size.is_null() || !inst.owns(p) {
-            return inst.error("fmi2SerializedFMUstateSize: size is NULL, or FMUstate is not a state of this instance");
+        if size.is_null() || !size.is_aligned() || !inst.owns(p) {
+            return inst.error("fmi2SerializedFMUstateSize: size is NULL or misaligned, or FMUstate is not a state of this instance");
         }
         *size = inst.serialize(&*p).len();
         Status::Ok
     })
 }
 
-pub unsafe fn serialize_fmu_state<M: Model>(
+/// The largest serialized state this FMU writes or reads (a bound for host-given sizes).
+const MAX_STATE_BYTES: usize = 1 << 20;
+
+pub unsafe fn serialize_fmu_state<M: Exported>(
     c: Component,
     state: FmuStatePtr,
     out: *mut Byte,
@@ -499,36 +548,42 @@ pub unsafe fn serialize_fmu_state<M: Model>(
             return inst.error("fmi2SerializeFMUstate: FMUstate is not a state of this instance");
         }
         let bytes = inst.serialize(&*p);
-        let Some(dst) = slice_mut(out as *mut u8, size) else {
+        if out.is_null() {
             return inst.error("fmi2SerializeFMUstate: serializedState is NULL");
-        };
-        if dst.len() < bytes.len() {
+        }
+        if size < bytes.len() {
             return inst.error(&format!(
-                "fmi2SerializeFMUstate: buffer has {} bytes, the state needs {} (see fmi2SerializedFMUstateSize)",
-                dst.len(),
+                "fmi2SerializeFMUstate: buffer has {size} bytes, the state needs {} (see fmi2SerializedFMUstateSize)",
                 bytes.len()
             ));
         }
-        dst[..bytes.len()].copy_from_slice(&bytes);
+        // only the bytes the state needs are written, so a too-large `size` is harmless
+        let Some(dst) = slice_mut(out as *mut u8, bytes.len(), MAX_STATE_BYTES) else {
+            return inst.error("fmi2SerializeFMUstate: the state is larger than this FMU writes");
+        };
+        dst.copy_from_slice(&bytes);
         Status::Ok
     })
 }
 
-pub unsafe fn deserialize_fmu_state<M: Model>(
+pub unsafe fn deserialize_fmu_state<M: Exported>(
     c: Component,
     bytes: *const Byte,
     size: usize,
     state: *mut FmuStatePtr,
 ) -> c_int {
     with::<M>(c, "fmi2DeSerializeFMUstate", mask::FMU_STATE, |inst| {
-        if state.is_null() {
-            return inst.error("fmi2DeSerializeFMUstate: FMUstate is NULL");
+        if state.is_null() || !state.is_aligned() {
+            return inst.error("fmi2DeSerializeFMUstate: FMUstate is NULL or misaligned");
         }
         if size == 0 {
             return inst.error("fmi2DeSerializeFMUstate: the buffer is empty (size 0)");
         }
-        let Some(buf) = slice(bytes as *const u8, size) else {
-            return inst.error("fmi2DeSerializeFMUstate: serializedState is NULL");
+        let Some(buf) = slice(bytes as *const u8, size, MAX_STATE_BYTES) else {
+            return inst.error(&format!(
+                "fmi2DeSerializeFMUstate: serializedState is NULL, or size = {size} exceeds the {MAX_STATE_BYTES} bytes \
+                 any state of this FMU has"
+            ));
         };
         let snap = match inst.deserialize(buf) {
             Ok(s) => s,
@@ -551,7 +606,12 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
 }
 
 /// The functions this FMU does not provide: always fmi2Error with the reason.
-pub unsafe fn unsupported<M: Model>(c: Component, fname: &str, allowed: u32, why: &str) -> c_int {
+pub unsafe fn unsupported<M: Exported>(
+    c: Component,
+    fname: &str,
+    allowed: u32,
+    why: &str,
+) -> c_int {
     with::<M>(c, fname, allowed, |inst| {
         inst.error(&format!("{fname}: not supported: {why}"))
     })
@@ -559,11 +619,11 @@ pub unsafe fn unsupported<M: Model>(c: Component, fname: &str, allowed: u32, why
 
 pub const ME_ONLY: &str = "this FMU implements FMI 2.0 Co-Simulation only, not Model Exchange";
 
-pub unsafe fn do_step<M: Model>(c: Component, t: f64, h: f64, _no_set_prior: Boolean) -> c_int {
+pub unsafe fn do_step<M: Exported>(c: Component, t: f64, h: f64, _no_set_prior: Boolean) -> c_int {
     with::<M>(c, "fmi2DoStep", mask::DO_STEP, |inst| inst.do_step(t, h))
 }
 
-pub unsafe fn get_status<M: Model>(c: Component, kind: c_int, value: *mut c_int) -> c_int {
+pub unsafe fn get_status<M: Exported>(c: Component, kind: c_int, value: *mut c_int) -> c_int {
     with::<M>(c, "fmi2GetStatus", mask::GET_STATUS, |inst| {
         if value.is_null() {
             return inst.error("fmi2GetStatus: value is NULL");
@@ -575,10 +635,10 @@ pub unsafe fn get_status<M: Model>(c: Component, kind: c_int, value: *mut c_int)
     })
 }
 
-pub unsafe fn get_real_status<M: Model>(c: Component, kind: c_int, value: *mut f64) -> c_int {
+pub unsafe fn get_real_status<M: Exported>(c: Component, kind: c_int, value: *mut f64) -> c_int {
     with::<M>(c, "fmi2GetRealStatus", mask::GET_STATUS, |inst| {
-        if value.is_null() {
-            return inst.error("fmi2GetRealStatus: value is NULL");
+        if value.is_null() || !value.is_aligned() {
+            return inst.error("fmi2GetRealStatus: value is NULL or misaligned");
         }
         if kind == FMI2_LAST_SUCCESSFUL_TIME {
             *value = inst.last_successful_time;
@@ -592,7 +652,11 @@ pub unsafe fn get_real_status<M: Model>(c: Component, kind: c_int, value: *mut f
     })
 }
 
-pub unsafe fn get_integer_status<M: Model>(c: Component, kind: c_int, value: *mut c_int) -> c_int {
+pub unsafe fn get_integer_status<M: Exported>(
+    c: Component,
+    kind: c_int,
+    value: *mut c_int,
+) -> c_int {
     with::<M>(c, "fmi2GetIntegerStatus", mask::GET_STATUS, |inst| {
         if value.is_null() {
             return inst.error("fmi2GetIntegerStatus: value is NULL");
@@ -605,14 +669,14 @@ pub unsafe fn get_integer_status<M: Model>(c: Component, kind: c_int, value: *mu
     })
 }
 
-pub unsafe fn get_boolean_status<M: Model>(
+pub unsafe fn get_boolean_status<M: Exported>(
     c: Component,
     kind: c_int,
     value: *mut Boolean,
 ) -> c_int {
     with::<M>(c, "fmi2GetBooleanStatus", mask::GET_STATUS, |inst| {
-        if value.is_null() {
-            return inst.error("fmi2GetBooleanStatus: value is NULL");
+        if value.is_null() || !value.is_aligned() {
+            return inst.error("fmi2GetBooleanStatus: value is NULL or misaligned");
         }
         if kind == FMI2_TERMINATED {
             // The slave never asks to end the simulation by itself.
@@ -627,7 +691,7 @@ pub unsafe fn get_boolean_status<M: Model>(
     })
 }
 
-pub unsafe fn get_string_status<M: Model>(
+pub unsafe fn get_string_status<M: Exported>(
     c: Component,
     kind: c_int,
     value: *mut FmiString,

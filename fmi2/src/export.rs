@@ -1,9 +1,8 @@
 //! `export_fmu!(Model)`: the one line that gives a model its 44 FMI 2.0 C functions.
 
-use std::ffi::{c_int, CString};
+use std::ffi::CString;
 
 use crate::model::Model;
-use crate::types::*;
 
 /// A model's generated modelDescription.xml and GUID, built once per process from its
 /// variable table (outside every hot path).
@@ -23,54 +22,6 @@ impl Description {
     }
 }
 
-/// The exported functions as Rust function pointers, for in-process tests that must go
-/// through the real C entry points (fuzzing, concurrency, allocation counting).
-#[derive(Clone, Copy)]
-pub struct Api {
-    pub guid: &'static str,
-    pub instantiate: unsafe extern "C" fn(
-        FmiString,
-        c_int,
-        FmiString,
-        FmiString,
-        *const CallbackFunctions,
-        Boolean,
-        Boolean,
-    ) -> Component,
-    pub free_instance: unsafe extern "C" fn(Component),
-    pub setup_experiment: unsafe extern "C" fn(Component, Boolean, f64, f64, Boolean, f64) -> c_int,
-    pub enter_initialization_mode: unsafe extern "C" fn(Component) -> c_int,
-    pub exit_initialization_mode: unsafe extern "C" fn(Component) -> c_int,
-    pub terminate: unsafe extern "C" fn(Component) -> c_int,
-    pub reset: unsafe extern "C" fn(Component) -> c_int,
-    pub get_real: unsafe extern "C" fn(Component, *const ValueReference, usize, *mut f64) -> c_int,
-    pub set_real:
-        unsafe extern "C" fn(Component, *const ValueReference, usize, *const f64) -> c_int,
-    pub get_integer:
-        unsafe extern "C" fn(Component, *const ValueReference, usize, *mut Integer) -> c_int,
-    pub set_integer:
-        unsafe extern "C" fn(Component, *const ValueReference, usize, *const Integer) -> c_int,
-    pub get_boolean:
-        unsafe extern "C" fn(Component, *const ValueReference, usize, *mut Boolean) -> c_int,
-    pub set_boolean:
-        unsafe extern "C" fn(Component, *const ValueReference, usize, *const Boolean) -> c_int,
-    pub do_step: unsafe extern "C" fn(Component, f64, f64, Boolean) -> c_int,
-    pub get_fmu_state: unsafe extern "C" fn(Component, *mut FmuStatePtr) -> c_int,
-    pub set_fmu_state: unsafe extern "C" fn(Component, FmuStatePtr) -> c_int,
-    pub free_fmu_state: unsafe extern "C" fn(Component, *mut FmuStatePtr) -> c_int,
-    pub serialized_fmu_state_size:
-        unsafe extern "C" fn(Component, FmuStatePtr, *mut usize) -> c_int,
-    pub serialize_fmu_state:
-        unsafe extern "C" fn(Component, FmuStatePtr, *mut Byte, usize) -> c_int,
-    pub deserialize_fmu_state:
-        unsafe extern "C" fn(Component, *const Byte, usize, *mut FmuStatePtr) -> c_int,
-    pub set_debug_logging:
-        unsafe extern "C" fn(Component, Boolean, usize, *const FmiString) -> c_int,
-    pub cancel_step: unsafe extern "C" fn(Component) -> c_int,
-    pub get_real_status: unsafe extern "C" fn(Component, c_int, *mut f64) -> c_int,
-    pub enter_event_mode: unsafe extern "C" fn(Component) -> c_int,
-}
-
 #[macro_export]
 macro_rules! export_fmu {
     ($model:ty) => {
@@ -81,48 +32,25 @@ macro_rules! export_fmu {
             use super::*;
             use std::ffi::{c_char, c_int};
             use $crate::abi;
-            use $crate::instance::mask;
+            use $crate::phase::mask;
             use $crate::types::*;
             type M = $model;
 
             static DESCRIPTION: std::sync::OnceLock<$crate::export::Description> =
                 std::sync::OnceLock::new();
+            static REGISTRY: $crate::registry::Registry = $crate::registry::Registry::new();
 
+            /// This binary's modelDescription.xml and GUID, generated once from the table.
             pub fn description() -> &'static $crate::export::Description {
                 DESCRIPTION.get_or_init($crate::export::Description::of::<M>)
             }
-            fn guid() -> &'static str {
-                &description().guid
-            }
 
-            /// The exported functions as pointers (for in-process tests of the C API).
-            pub fn api() -> $crate::export::Api {
-                $crate::export::Api {
-                    guid: guid(),
-                    instantiate: fmi2Instantiate,
-                    free_instance: fmi2FreeInstance,
-                    setup_experiment: fmi2SetupExperiment,
-                    enter_initialization_mode: fmi2EnterInitializationMode,
-                    exit_initialization_mode: fmi2ExitInitializationMode,
-                    terminate: fmi2Terminate,
-                    reset: fmi2Reset,
-                    get_real: fmi2GetReal,
-                    set_real: fmi2SetReal,
-                    get_integer: fmi2GetInteger,
-                    set_integer: fmi2SetInteger,
-                    get_boolean: fmi2GetBoolean,
-                    set_boolean: fmi2SetBoolean,
-                    do_step: fmi2DoStep,
-                    get_fmu_state: fmi2GetFMUstate,
-                    set_fmu_state: fmi2SetFMUstate,
-                    free_fmu_state: fmi2FreeFMUstate,
-                    serialized_fmu_state_size: fmi2SerializedFMUstateSize,
-                    serialize_fmu_state: fmi2SerializeFMUstate,
-                    deserialize_fmu_state: fmi2DeSerializeFMUstate,
-                    set_debug_logging: fmi2SetDebugLogging,
-                    cancel_step: fmi2CancelStep,
-                    get_real_status: fmi2GetRealStatus,
-                    enter_event_mode: fmi2EnterEventMode,
+            impl $crate::abi::Exported for M {
+                fn registry() -> &'static $crate::registry::Registry {
+                    &REGISTRY
+                }
+                fn guid() -> &'static str {
+                    &description().guid
                 }
             }
 
@@ -161,7 +89,7 @@ macro_rules! export_fmu {
                 logging_on: Boolean,
             ) -> Component {
                 abi::instantiate::<M>(
-                    guid, name, fmu_type, fmu_guid, resources, functions, visible, logging_on,
+                    name, fmu_type, fmu_guid, resources, functions, visible, logging_on,
                 )
             }
             #[no_mangle]

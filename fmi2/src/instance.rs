@@ -1,263 +1,20 @@
-//! One FMU instance: the FMI 2.0 Co-Simulation state machine around a [`Model`],
-//! value access through the variable table, the drift-free clock, logging and FMU
-//! states. Everything here is safe Rust; the raw-pointer handling is in `abi.rs`.
+//! One FMU instance: the FMI 2.0 Co-Simulation lifecycle around a [`Model`] (setup,
+//! initialization, steps, reset, FMU states) and status bookkeeping. Everything here is
+//! safe Rust; the raw-pointer handling is in `abi.rs`.
 
-use std::ffi::{c_int, CString};
 use std::fmt::Write as _;
 
-use model_description::{Causality, VarType, Variability};
+use model_description::Causality;
 
-use crate::model::{Access, Events, Model, Var};
+use crate::clock::{Clock, STEP_RTOL};
+use crate::logger::{Logger, CAT_EVENTS};
+use crate::model::{Events, Model};
+use crate::phase::Phase;
 use crate::state::{self, Snapshot};
-use crate::types::{CallbackFunctions, ComponentEnvironment, LoggerFn, Status};
-
-/// The instance states of FMI 2.0 §4.2.4 that a synchronous CS slave can be in.
-/// (stepInProgress never occurs: fmi2DoStep never returns fmi2Pending.)
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[repr(u32)]
-pub enum Phase {
-    Instantiated = 1 << 0,
-    InitializationMode = 1 << 1,
-    StepComplete = 1 << 2,
-    StepFailed = 1 << 3,
-    StepCanceled = 1 << 4,
-    Terminated = 1 << 5,
-    Error = 1 << 6,
-    Fatal = 1 << 7,
-}
-
-impl Phase {
-    pub fn name(self) -> &'static str {
-        match self {
-            Phase::Instantiated => "instantiated",
-            Phase::InitializationMode => "initializationMode",
-            Phase::StepComplete => "stepComplete",
-            Phase::StepFailed => "stepFailed",
-            Phase::StepCanceled => "stepCanceled",
-            Phase::Terminated => "terminated",
-            Phase::Error => "error",
-            Phase::Fatal => "fatal",
-        }
-    }
-    pub fn from_bits(b: u32) -> Option<Phase> {
-        [
-            Phase::Instantiated,
-            Phase::InitializationMode,
-            Phase::StepComplete,
-            Phase::StepFailed,
-            Phase::StepCanceled,
-            Phase::Terminated,
-            Phase::Error,
-            Phase::Fatal,
-        ]
-        .into_iter()
-        .find(|p| *p as u32 == b)
-    }
-}
-
-/// Bit masks of the states each function may be called in (FMI 2.0 CS state machine;
-/// the same table as the standard's Reference FMUs).
-pub mod mask {
-    use super::Phase::*;
-    pub const NONE: u32 = 0;
-    pub const ANY_BUT_FATAL: u32 = Instantiated as u32
-        | InitializationMode as u32
-        | StepComplete as u32
-        | StepFailed as u32
-        | StepCanceled as u32
-        | Terminated as u32
-        | Error as u32;
-    pub const FREE_RESET: u32 = ANY_BUT_FATAL;
-    pub const SETUP_EXPERIMENT: u32 = Instantiated as u32;
-    pub const ENTER_INIT: u32 = Instantiated as u32;
-    pub const EXIT_INIT: u32 = InitializationMode as u32;
-    pub const TERMINATE: u32 = StepComplete as u32 | StepFailed as u32;
-    pub const GET: u32 = InitializationMode as u32
-        | StepComplete as u32
-        | StepFailed as u32
-        | StepCanceled as u32
-        | Terminated as u32
-        | Error as u32;
-    pub const SET: u32 = Instantiated as u32 | InitializationMode as u32 | StepComplete as u32;
-    /// fmi2GetFMUstate needs a non-erroneous state (FMI 2.0 §2.1.3).
-    pub const GET_FMU_STATE: u32 = ANY_BUT_FATAL & !(Error as u32);
-    pub const FMU_STATE: u32 = ANY_BUT_FATAL;
-    pub const SET_INPUT_DERIVATIVES: u32 = SET;
-    pub const GET_OUTPUT_DERIVATIVES: u32 = StepComplete as u32
-        | StepFailed as u32
-        | StepCanceled as u32
-        | Terminated as u32
-        | Error as u32;
-    pub const DO_STEP: u32 = StepComplete as u32;
-    /// Only in stepInProgress, which a synchronous slave never enters.
-    pub const CANCEL_STEP: u32 = NONE;
-    pub const GET_STATUS: u32 = StepComplete as u32 | StepFailed as u32 | Terminated as u32;
-}
-
-/// Log categories, declared in every modelDescription from this list.
-pub const LOG_CATEGORIES: &[(&str, &str)] = &[
-    (
-        "logEvents",
-        "Model events: phase-branch switches and slack/taut changes, saturation changes",
-    ),
-    (
-        "logStatusWarning",
-        "Messages with status fmi2Warning (always delivered)",
-    ),
-    (
-        "logStatusDiscard",
-        "Messages with status fmi2Discard (always delivered)",
-    ),
-    (
-        "logStatusError",
-        "Messages with status fmi2Error (always delivered)",
-    ),
-    (
-        "logStatusFatal",
-        "Messages with status fmi2Fatal (always delivered)",
-    ),
-    ("logAll", "All of the above"),
-];
-pub const CAT_EVENTS: usize = 0;
-const CAT_ALL: usize = 5;
-
-fn category_of(status: Status) -> usize {
-    match status {
-        Status::Warning => 1,
-        Status::Discard => 2,
-        Status::Error => 3,
-        Status::Fatal => 4,
-        _ => CAT_ALL,
-    }
-}
-
-pub struct Logger {
-    callback: Option<LoggerFn>,
-    env: ComponentEnvironment,
-    name: CString,
-    on: bool,
-    categories: u32,
-}
-
-impl Logger {
-    pub fn new(callbacks: Option<&CallbackFunctions>, name: &str, on: bool) -> Self {
-        Logger {
-            callback: callbacks.and_then(|c| c.logger),
-            env: callbacks
-                .map(|c| c.component_environment)
-                .unwrap_or(std::ptr::null_mut()),
-            name: to_cstring(name),
-            on,
-            categories: if on { u32::MAX } else { 0 },
-        }
-    }
-
-    pub fn enabled(&self, category: usize) -> bool {
-        self.callback.is_some()
-            && self.on
-            && (self.categories & (1 << category) != 0 || self.categories & (1 << CAT_ALL) != 0)
-    }
-
-    /// Warnings, discards, errors and fatals are always delivered: they tell the user
-    /// what went wrong. Model events (fmi2OK) only when their category is enabled.
-    /// `%` is escaped because the host treats the message as a printf format.
-    pub fn log(&self, status: Status, category: usize, message: &str) {
-        let Some(cb) = self.callback else { return };
-        if status < Status::Warning && !self.enabled(category) {
-            return;
-        }
-        let msg = to_cstring(&message.replace('%', "%%"));
-        let cat = to_cstring(LOG_CATEGORIES[category].0);
-        // SAFETY: the host gave us this callback; all strings are valid NUL-terminated.
-        unsafe {
-            cb(
-                self.env,
-                self.name.as_ptr(),
-                status as c_int,
-                cat.as_ptr(),
-                msg.as_ptr(),
-            )
-        };
-    }
-
-    /// Log with the category that belongs to the status.
-    pub fn status(&self, status: Status, message: &str) {
-        self.log(status, category_of(status), message)
-    }
-
-    pub fn set(&mut self, on: bool, names: &[&str]) -> Result<(), String> {
-        let mut bits = 0u32;
-        for n in names {
-            match LOG_CATEGORIES.iter().position(|(c, _)| c == n) {
-                Some(i) => bits |= 1 << i,
-                None => {
-                    let known: Vec<&str> = LOG_CATEGORIES.iter().map(|c| c.0).collect();
-                    return Err(format!(
-                        "unknown log category \"{n}\" (declared: {})",
-                        known.join(", ")
-                    ));
-                }
-            }
-        }
-        self.on = on;
-        self.categories = if names.is_empty() { u32::MAX } else { bits };
-        Ok(())
-    }
-}
-
-pub fn to_cstring(s: &str) -> CString {
-    CString::new(s.replace('\0', "\\0")).expect("NULs were replaced")
-}
-
-/// The communication clock. Time is always `anchor + k * h` from a counted step
-/// index, never a running sum, so 720 000 steps of 5 ms end at exactly 3600 s.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Clock {
-    pub anchor: f64,
-    pub h: f64,
-    pub k: u64,
-}
-
-/// Relative tolerance for "the same step size as before" and for matching the
-/// master's currentCommunicationPoint: FMPy passes `(k+1)·h − k·h`, which differs
-/// from h in the 15th digit.
-pub const STEP_RTOL: f64 = 1e-9;
-
-impl Clock {
-    pub fn at(t0: f64) -> Self {
-        Clock {
-            anchor: t0,
-            h: 0.0,
-            k: 0,
-        }
-    }
-    pub fn time(&self) -> f64 {
-        if self.k == 0 {
-            self.anchor
-        } else {
-            self.anchor + self.k as f64 * self.h
-        }
-    }
-    /// The step size to integrate with: the anchored h when the master's h equals it
-    /// within STEP_RTOL (so rounding in the master cannot change the results), else a
-    /// new anchor at the current time.
-    pub fn step_size(&mut self, h: f64) -> f64 {
-        if self.k > 0 && (h - self.h).abs() <= STEP_RTOL * self.h {
-            return self.h;
-        }
-        *self = Clock {
-            anchor: self.time(),
-            h,
-            k: 0,
-        };
-        h
-    }
-}
-
-pub const INSTANCE_MAGIC: u64 = 0x534d_4146_4d55_4932; // "SMAFMUI2"
+use crate::types::{CallbackFunctions, Status};
+use crate::values::{self, Value, VarIndex};
 
 pub struct Instance<M: Model> {
-    pub(crate) magic: u64,
     pub(crate) phase: Phase,
     pub(crate) model: M,
     pub(crate) clock: Clock,
@@ -265,9 +22,10 @@ pub struct Instance<M: Model> {
     pub(crate) last_successful_time: f64,
     pub(crate) init_dirty: bool,
     pub(crate) log: Logger,
+    /// What put the instance in the error state, for the hint on later refusals.
+    pub(crate) last_error: Option<String>,
     events: Events,
-    /// value reference -> index into the variable table (u32::MAX: none).
-    vr_index: Vec<u32>,
+    index: VarIndex,
     /// FMU states handed out by this instance; a pointer not in here is refused.
     pub(crate) states: Vec<*mut Snapshot<M>>,
     pub(crate) guid: &'static str,
@@ -277,57 +35,6 @@ pub struct Instance<M: Model> {
 // environment pointer, which FMI lets the host use from any one thread at a time.
 unsafe impl<M: Model> Send for Instance<M> {}
 
-/// The start values of the variable table, applied to `M::default()`.
-pub fn start_model<M: Model>() -> M {
-    let mut m = M::default();
-    for v in M::variables() {
-        let Some(start) = v.meta.start else { continue };
-        match v.access {
-            Access::Real(_, Some(set)) => set(&mut m, start),
-            Access::Integer(_, Some(set)) => set(&mut m, start as i32),
-            Access::Boolean(_, Some(set)) => set(&mut m, start != 0.0),
-            _ => {}
-        }
-    }
-    m
-}
-
-fn build_vr_index<M: Model>() -> Vec<u32> {
-    let vars = M::variables();
-    let max = vars.iter().map(|v| v.meta.vr).max().unwrap_or(0) as usize;
-    let mut idx = vec![u32::MAX; max + 1];
-    for (i, v) in vars.iter().enumerate() {
-        idx[v.meta.vr as usize] = i as u32;
-    }
-    idx
-}
-
-fn type_name(t: VarType) -> &'static str {
-    match t {
-        VarType::Real => "Real",
-        VarType::Integer => "Integer",
-        VarType::Boolean => "Boolean",
-    }
-}
-
-/// A value passed to fmi2SetXXX, before it is applied.
-#[derive(Clone, Copy)]
-pub enum Value {
-    Real(f64),
-    Integer(i32),
-    Boolean(bool),
-}
-
-impl Value {
-    fn ty(self) -> VarType {
-        match self {
-            Value::Real(_) => VarType::Real,
-            Value::Integer(_) => VarType::Integer,
-            Value::Boolean(_) => VarType::Boolean,
-        }
-    }
-}
-
 impl<M: Model> Instance<M> {
     pub fn new(
         name: &str,
@@ -336,23 +43,25 @@ impl<M: Model> Instance<M> {
         guid: &'static str,
     ) -> Self {
         Instance {
-            magic: INSTANCE_MAGIC,
             phase: Phase::Instantiated,
-            model: start_model::<M>(),
+            model: values::start_model::<M>(),
             clock: Clock::at(0.0),
             start_time: 0.0,
             last_successful_time: 0.0,
             init_dirty: true,
             log: Logger::new(callbacks, name, logging_on),
+            last_error: None,
             events: Events::new(),
-            vr_index: build_vr_index::<M>(),
+            index: VarIndex::of::<M>(),
             states: Vec::new(),
             guid,
         }
     }
 
-    pub fn error(&self, msg: &str) -> Status {
+    /// Log `msg` as fmi2Error and remember it as the cause of the error state.
+    pub fn error(&mut self, msg: &str) -> Status {
         self.log.status(Status::Error, msg);
+        self.last_error = Some(msg.to_owned());
         Status::Error
     }
 
@@ -366,11 +75,36 @@ impl<M: Model> Instance<M> {
         self.clock.time()
     }
 
-    fn var(&self, vr: u32, fname: &str) -> Result<&'static Var<M>, String> {
-        match self.vr_index.get(vr as usize) {
-            Some(&i) if i != u32::MAX => Ok(&M::variables()[i as usize]),
-            _ => Err(format!("{fname}: unknown value reference {vr}")),
+    /// Why a call is not allowed now, and how to go on.
+    pub fn illegal_call(&self, fname: &str) -> String {
+        let mut s = format!(
+            "{fname}: illegal call sequence: not allowed in state {}",
+            self.phase.name()
+        );
+        match self.phase {
+            Phase::Error => {
+                let cause = self
+                    .last_error
+                    .as_deref()
+                    .unwrap_or("an earlier call failed");
+                let _ = write!(
+                    s,
+                    "; the instance is in the error state since \"{cause}\"; go on with fmi2Reset (back to the \
+                     start values), fmi2SetFMUstate (a state saved before the failure) or fmi2FreeInstance"
+                );
+            }
+            Phase::Terminated => {
+                s.push_str("; the run was terminated: fmi2Reset starts a new one");
+            }
+            Phase::Instantiated => {
+                s.push_str("; call fmi2SetupExperiment, fmi2EnterInitializationMode and fmi2ExitInitializationMode first");
+            }
+            Phase::InitializationMode => {
+                s.push_str("; call fmi2ExitInitializationMode first");
+            }
+            _ => {}
         }
+        s
     }
 
     fn refresh_init(&mut self) {
@@ -381,72 +115,23 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    pub fn get(&mut self, vr: u32, want: VarType, fname: &str) -> Result<Value, String> {
-        let var = self.var(vr, fname)?;
+    pub fn get(
+        &mut self,
+        vr: u32,
+        want: model_description::VarType,
+        fname: &str,
+    ) -> Result<Value, String> {
+        let var = self.index.var::<M>(vr, fname)?;
         if var.meta.ty != want {
             return Err(format!(
                 "{fname}: value reference {vr} ({}) is {}, not {}",
                 var.meta.name,
-                type_name(var.meta.ty),
-                type_name(want)
+                values::type_name(var.meta.ty),
+                values::type_name(want)
             ));
         }
         self.refresh_init();
-        Ok(match var.access {
-            Access::Real(g, _) => Value::Real(g(&self.model)),
-            Access::Integer(g, _) => Value::Integer(g(&self.model)),
-            Access::Boolean(g, _) => Value::Boolean(g(&self.model)),
-        })
-    }
-
-    /// Check one fmi2SetXXX value against the table and the state machine.
-    fn check_set(&self, var: &Var<M>, value: Value, fname: &str) -> Result<(), String> {
-        let m = &var.meta;
-        // Formatted only on refusal: a master sets inputs every step, and that path must not allocate.
-        let who = || format!("{fname}: {} (vr {})", m.name, m.vr);
-        if m.ty != value.ty() {
-            return Err(format!(
-                "{} is {}, not {}",
-                who(),
-                type_name(m.ty),
-                type_name(value.ty())
-            ));
-        }
-        if !m.is_settable() {
-            return Err(format!(
-                "{} is a {} and cannot be set",
-                who(),
-                m.causality.as_str()
-            ));
-        }
-        if m.causality == Causality::Parameter
-            && m.variability == Variability::Fixed
-            && !matches!(self.phase, Phase::Instantiated | Phase::InitializationMode)
-        {
-            return Err(format!(
-                "{} is a fixed parameter and can only be set before initialization ends",
-                who()
-            ));
-        }
-        let x = match value {
-            Value::Real(x) => x,
-            Value::Integer(i) => i as f64,
-            Value::Boolean(_) => return Ok(()),
-        };
-        if !x.is_finite() {
-            return Err(format!("{} = {x}: value must be finite", who()));
-        }
-        if let Some(lo) = m.min {
-            if x < lo {
-                return Err(format!("{} = {x} is below its minimum {lo}", who()));
-            }
-        }
-        if let Some(hi) = m.max {
-            if x > hi {
-                return Err(format!("{} = {x} is above its maximum {hi}", who()));
-            }
-        }
-        Ok(())
+        Ok(values::read(var, &self.model))
     }
 
     /// fmi2SetXXX: all values are checked before any is applied; a tunable change in
@@ -454,25 +139,24 @@ impl<M: Model> Instance<M> {
     pub fn set(&mut self, vrs: &[u32], value: impl Fn(usize) -> Value, fname: &str) -> Status {
         let mut tunable = false;
         for (i, &vr) in vrs.iter().enumerate() {
-            let var = match self.var(vr, fname) {
-                Ok(v) => v,
+            let checked = self
+                .index
+                .var::<M>(vr, fname)
+                .and_then(|var| values::check_set(var, value(i), self.phase, fname).map(|_| var));
+            match checked {
+                Ok(var) if values::has_setter(var) => {
+                    tunable |= var.meta.causality == Causality::Parameter
+                }
+                Ok(var) => return self.error(&format!("{fname}: {} has no setter", var.meta.name)),
                 Err(e) => return self.error(&e),
-            };
-            if let Err(e) = self.check_set(var, value(i), fname) {
-                return self.error(&e);
             }
-            tunable |= var.meta.causality == Causality::Parameter;
         }
         let in_step = self.phase == Phase::StepComplete;
-        let backup = (in_step && tunable).then(|| self.model.clone());
+        // A copy only where a refusal may need it: the per-step input path stays a plain store.
+        let backup = (in_step && tunable).then_some(self.model);
         for (i, &vr) in vrs.iter().enumerate() {
-            let var = self.var(vr, fname).expect("checked above");
-            match (&var.access, value(i)) {
-                (Access::Real(_, Some(s)), Value::Real(x)) => s(&mut self.model, x),
-                (Access::Integer(_, Some(s)), Value::Integer(x)) => s(&mut self.model, x),
-                (Access::Boolean(_, Some(s)), Value::Boolean(x)) => s(&mut self.model, x),
-                _ => return self.error(&format!("{fname}: {} has no setter", var.meta.name)),
-            }
+            let var = self.index.var::<M>(vr, fname).expect("checked above");
+            values::write(var, &mut self.model, value(i));
         }
         if let Some(backup) = backup {
             if let Err(e) = self.model.validate() {
@@ -529,7 +213,7 @@ impl<M: Model> Instance<M> {
                 "fmi2ExitInitializationMode: invalid parameters: {e}"
             ));
         }
-        let before = self.model.clone();
+        let before = self.model;
         if let Err(e) = self.model.initialize() {
             self.model = before;
             return self.error(&format!("fmi2ExitInitializationMode: {e}"));
@@ -552,22 +236,24 @@ impl<M: Model> Instance<M> {
                 "fmi2DoStep: communicationStepSize = {h} must be finite and > 0"
             ));
         }
-        let now = self.clock.time();
-        if !t.is_finite() || (t - now).abs() > STEP_RTOL * now.abs().max(h) {
+        if !self.clock.matches(t, h) {
+            let now = self.clock.time();
             return self.error(&format!(
                 "fmi2DoStep: currentCommunicationPoint = {t:?} does not match the instance time {now:?} \
                  (relative tolerance {STEP_RTOL:e})"
             ));
         }
+        let now = self.clock.time();
         let mut clock = self.clock;
         let h_eff = clock.step_size(h);
         if let Err(e) = self.model.check_step_size(h_eff) {
             return self.error(&format!("fmi2DoStep: communicationStepSize = {h}: {e}"));
         }
         self.events.set_enabled(self.log.enabled(CAT_EVENTS));
-        let backup = self.model.clone();
+        let backup = self.model;
         if let Err(e) = self.model.do_step(now, h_eff, &mut self.events) {
             self.model = backup;
+            let _ = self.events.drain();
             return self.error(&format!(
                 "fmi2DoStep at t = {now}: {e}; the state before the step is kept"
             ));
@@ -575,19 +261,26 @@ impl<M: Model> Instance<M> {
         clock.k += 1;
         self.clock = clock;
         self.last_successful_time = clock.time();
-        if self.events.enabled() {
-            self.flush_events();
+        if self.events.is_empty() {
+            Status::Ok
+        } else {
+            self.flush_events()
         }
-        Status::Ok
     }
 
-    fn flush_events(&mut self) {
+    /// Log what the step recorded; fmi2Warning if it recorded a warning.
+    fn flush_events(&mut self) -> Status {
+        let warned = self.events.warnings() > 0;
         let (events, dropped) = self.events.drain();
         let mut text = String::new();
-        for (t, what, v) in events {
+        for e in events {
             text.clear();
-            let _ = write!(text, "t = {t:.6} s: {what} ({v})");
-            self.log.log(Status::Ok, CAT_EVENTS, &text);
+            let _ = write!(text, "t = {:.6} s: {} ({})", e.t, e.what, e.value);
+            if e.warning {
+                self.log.status(Status::Warning, &text);
+            } else {
+                self.log.log(Status::Ok, CAT_EVENTS, &text);
+            }
         }
         if dropped > 0 {
             self.log.log(
@@ -595,6 +288,11 @@ impl<M: Model> Instance<M> {
                 CAT_EVENTS,
                 &format!("{dropped} more events in this step not shown"),
             );
+        }
+        if warned {
+            Status::Warning
+        } else {
+            Status::Ok
         }
     }
 
@@ -605,19 +303,20 @@ impl<M: Model> Instance<M> {
 
     /// Back to the state right after fmi2Instantiate; FMU states and logging survive.
     pub fn reset(&mut self) -> Status {
-        self.model = start_model::<M>();
+        self.model = values::start_model::<M>();
         self.phase = Phase::Instantiated;
         self.clock = Clock::at(0.0);
         self.start_time = 0.0;
         self.last_successful_time = 0.0;
         self.init_dirty = true;
+        self.last_error = None;
         Status::Ok
     }
 
     pub fn snapshot(&self) -> Snapshot<M> {
         Snapshot {
             phase: self.phase,
-            model: self.model.clone(),
+            model: self.model,
             clock: self.clock,
             start_time: self.start_time,
             last_successful_time: self.last_successful_time,
@@ -626,11 +325,12 @@ impl<M: Model> Instance<M> {
 
     pub fn restore(&mut self, s: &Snapshot<M>) {
         self.phase = s.phase;
-        self.model = s.model.clone();
+        self.model = s.model;
         self.clock = s.clock;
         self.start_time = s.start_time;
         self.last_successful_time = s.last_successful_time;
         self.init_dirty = true;
+        self.last_error = None;
     }
 
     pub fn serialize(&self, s: &Snapshot<M>) -> Vec<u8> {
@@ -652,6 +352,5 @@ impl<M: Model> Drop for Instance<M> {
             // SAFETY: every pointer in `states` came from Box::into_raw and is owned here.
             drop(unsafe { Box::from_raw(p) });
         }
-        self.magic = 0;
     }
 }

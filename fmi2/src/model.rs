@@ -38,6 +38,21 @@ macro_rules! real_ro {
     };
 }
 
+/// Read-only Integer / Boolean computed from the model.
+#[macro_export]
+macro_rules! int_ro {
+    ($get:expr) => {
+        $crate::Access::Integer($get, None)
+    };
+}
+
+#[macro_export]
+macro_rules! bool_ro {
+    ($get:expr) => {
+        $crate::Access::Boolean($get, None)
+    };
+}
+
 #[macro_export]
 macro_rules! int_rw {
     ($($f:tt)+) => {
@@ -52,14 +67,25 @@ macro_rules! bool_rw {
     };
 }
 
-/// A fixed-capacity record of model events (branch switches, slack), filled inside
-/// doStep without allocating and logged by the ABI afterwards, only when the
-/// model's event category is enabled.
+/// A fixed-capacity record of model events (branch switches, slack, contacts) and
+/// warnings (a clipped input, a temperature limit passed), filled inside doStep without
+/// allocating. The ABI logs them after the step: events only when the model's event
+/// category is enabled, warnings always, and a step with a warning returns fmi2Warning.
 pub struct Events {
     enabled: bool,
     len: usize,
     dropped: u32,
-    buf: [(f64, &'static str, f64); Events::CAPACITY],
+    warnings: u32,
+    buf: [Event; Events::CAPACITY],
+}
+
+/// One recorded event: time, text, one number, and whether it is a warning.
+#[derive(Clone, Copy, Debug)]
+pub struct Event {
+    pub t: f64,
+    pub what: &'static str,
+    pub value: f64,
+    pub warning: bool,
 }
 
 impl Events {
@@ -70,7 +96,13 @@ impl Events {
             enabled: false,
             len: 0,
             dropped: 0,
-            buf: [(0.0, "", 0.0); Self::CAPACITY],
+            warnings: 0,
+            buf: [Event {
+                t: 0.0,
+                what: "",
+                value: 0.0,
+                warning: false,
+            }; Self::CAPACITY],
         }
     }
     #[inline]
@@ -80,25 +112,51 @@ impl Events {
     pub fn set_enabled(&mut self, on: bool) {
         self.enabled = on;
     }
-    /// Record `what` at time `t` with one number. No-op unless enabled.
-    #[inline]
-    pub fn push(&mut self, t: f64, what: &'static str, value: f64) {
-        if !self.enabled {
-            return;
-        }
+    fn record(&mut self, e: Event) {
         if self.len < Self::CAPACITY {
-            self.buf[self.len] = (t, what, value);
+            self.buf[self.len] = e;
             self.len += 1;
         } else {
             self.dropped += 1;
         }
     }
-    pub fn drain(&mut self) -> (impl Iterator<Item = (f64, &'static str, f64)> + '_, u32) {
+    /// Record `what` at time `t` with one number. No-op unless enabled.
+    #[inline]
+    pub fn push(&mut self, t: f64, what: &'static str, value: f64) {
+        if self.enabled {
+            self.record(Event {
+                t,
+                what,
+                value,
+                warning: false,
+            });
+        }
+    }
+    /// Record a warning: always kept, and the step returns fmi2Warning.
+    #[inline]
+    pub fn warn(&mut self, t: f64, what: &'static str, value: f64) {
+        self.warnings += 1;
+        self.record(Event {
+            t,
+            what,
+            value,
+            warning: true,
+        });
+    }
+    pub fn warnings(&self) -> u32 {
+        self.warnings
+    }
+    /// The recorded entries and the number dropped for lack of room; empties the record.
+    pub fn drain(&mut self) -> (impl Iterator<Item = Event> + '_, u32) {
         let n = self.len;
         let d = self.dropped;
         self.len = 0;
         self.dropped = 0;
+        self.warnings = 0;
         (self.buf[..n].iter().copied(), d)
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len == 0 && self.dropped == 0
     }
 }
 
@@ -108,9 +166,10 @@ impl Default for Events {
     }
 }
 
-/// Visits every value that makes up a model's state (parameters, inputs, continuous
-/// and hidden states), once, in a fixed order. The serializer reads the values, the
-/// deserializer overwrites them: the field list is written once per model.
+/// Visits the hidden state of a model (continuous states, memories, observer and filter
+/// states, held outputs, counters), once, in a fixed order. The serializer reads the
+/// values, the deserializer overwrites them. Parameters and inputs are not listed here:
+/// the FMU state takes them from the variable table itself, so no list can drift from it.
 pub trait StateVisitor {
     fn real(&mut self, v: &mut f64);
     fn int(&mut self, v: &mut i32);
@@ -122,9 +181,9 @@ pub trait StateVisitor {
     }
 }
 
-/// A model. Plain Rust: no FFI, no pointers. `Clone` must be a plain copy of data
-/// (no heap), because FMU states and refused-call rollbacks clone it.
-pub trait Model: Clone + Default + Send + 'static {
+/// A model. Plain Rust: no FFI, no pointers, and `Copy`, because FMU states and the
+/// rollback of a refused call copy it (the compiler enforces that a copy is a plain one).
+pub trait Model: Copy + Default + Send + 'static {
     const INFO: ModelInfo;
     const STRUCTURE: Structure;
 
@@ -161,11 +220,17 @@ pub trait Model: Clone + Default + Send + 'static {
     /// do I/O. An `Err` (e.g. a non-finite state) puts the instance in the error state.
     fn do_step(&mut self, t: f64, h: f64, events: &mut Events) -> Result<(), &'static str>;
 
-    /// List every state value, in a fixed order.
-    fn visit_state(&mut self, v: &mut dyn StateVisitor);
+    /// List every hidden state value, in a fixed order (none by default).
+    fn visit_state(&mut self, _v: &mut dyn StateVisitor) {}
 
     /// After a state was deserialized: re-derive cached values and check consistency.
     /// `initialized`: the state was taken after initialization, so its parameters must
     /// be valid (before that, a set may legitimately be incomplete).
-    fn restored(&mut self, initialized: bool) -> Result<(), String>;
+    fn restored(&mut self, initialized: bool) -> Result<(), String> {
+        if initialized {
+            self.validate()
+        } else {
+            Ok(())
+        }
+    }
 }

@@ -9,18 +9,21 @@
 //! | 4 | format version (u32) |
 //! | 2 + n | GUID length (u16) and GUID bytes: a state of another FMU is refused |
 //! | 4 | payload length (u32) |
-//! | payload | instance phase (u32), clock (f64 anchor, f64 h, u64 k), start time, last successful time, then every model value in `Model::visit_state` order (f64 as IEEE bits, i32, bool as u8) |
+//! | payload | instance phase (u32), clock (f64 anchor, f64 h, u64 k), start time, last successful time, the number of settable variables (u32), then the value of every parameter and input in variable-table order, then the hidden state in `Model::visit_state` order (f64 as IEEE bits, i32, bool as u8) |
 //! | 8 | the first 8 bytes of SHA-256 over everything before: a flipped bit is refused |
 
 use sha2::{Digest, Sha256};
 
-use crate::instance::{Clock, Phase};
+use crate::clock::Clock;
 use crate::model::{Model, StateVisitor};
+use crate::phase::Phase;
+use crate::values::{self, Value};
 
 pub const MAGIC: &[u8; 8] = b"SMAFMUST";
-pub const FORMAT_VERSION: u32 = 1;
+/// 2: parameters and inputs are taken from the variable table (1 listed them by hand).
+pub const FORMAT_VERSION: u32 = 2;
 
-#[derive(Clone)]
+#[derive(Clone, Copy)]
 pub struct Snapshot<M> {
     pub phase: Phase,
     pub model: M,
@@ -109,7 +112,16 @@ pub fn serialize<M: Model>(guid: &str, s: &Snapshot<M>) -> Vec<u8> {
         let (mut st, mut lt) = (s.start_time, s.last_successful_time);
         w.real(&mut st);
         w.real(&mut lt);
-        let mut model = s.model.clone();
+        let n = values::settable::<M>().count() as u32;
+        w.0.extend_from_slice(&n.to_le_bytes());
+        for var in values::settable::<M>() {
+            match values::read(var, &s.model) {
+                Value::Real(mut x) => w.real(&mut x),
+                Value::Integer(mut i) => w.int(&mut i),
+                Value::Boolean(mut b) => w.boolean(&mut b),
+            }
+        }
+        let mut model = s.model;
         model.visit_state(&mut w);
     }
     let mut out = Vec::with_capacity(payload.len() + 64);
@@ -183,7 +195,38 @@ pub fn deserialize<M: Model>(guid: &str, bytes: &[u8]) -> Result<Snapshot<M>, St
     };
     let start_time = r.f64();
     let last_successful_time = r.f64();
-    let mut model = M::default();
+    let n = r.u32() as usize;
+    let want = values::settable::<M>().count();
+    if r.error.is_none() && n != want {
+        return Err(format!(
+            "serialized state carries {n} parameters and inputs; this FMU has {want}"
+        ));
+    }
+    let mut model = values::start_model::<M>();
+    for var in values::settable::<M>() {
+        let v = match var.meta.ty {
+            model_description::VarType::Real => {
+                let mut x = 0.0;
+                r.real(&mut x);
+                Value::Real(x)
+            }
+            model_description::VarType::Integer => {
+                let mut i = 0;
+                r.int(&mut i);
+                Value::Integer(i)
+            }
+            model_description::VarType::Boolean => {
+                let mut b = false;
+                r.boolean(&mut b);
+                Value::Boolean(b)
+            }
+        };
+        if r.error.is_none() {
+            // the same rules fmi2SetXXX applies before initialization
+            values::check_set(var, v, Phase::Instantiated, "serialized state")?;
+        }
+        values::write(var, &mut model, v);
+    }
     model.visit_state(&mut r);
     if let Some(e) = r.error {
         return Err(e);
@@ -209,7 +252,7 @@ pub fn deserialize<M: Model>(guid: &str, bytes: &[u8]) -> Result<Snapshot<M>, St
     {
         return Err("serialized state has a non-finite clock".into());
     }
-    let initialized = !matches!(phase, Phase::Instantiated | Phase::InitializationMode);
+    let initialized = phase.initialized();
     model
         .restored(initialized)
         .map_err(|e| format!("serialized state is inconsistent: {e}"))?;

@@ -1,13 +1,14 @@
 //! Controllers on separate threads, stepped concurrently through the exported C
 //! functions, give bit for bit the results of running them one after another.
 
-use fmu_controller::fmi2_exports::api;
+use fmi2_testkit::{vr, vrs};
+use fmu_controller::VARIABLES;
 
 fn controller(i: usize) -> Vec<f64> {
-    let api = api();
+    let api = fmi2_testkit::api!(fmu_controller);
     let params = [
-        (116u32, 3000.0 + 500.0 * i as f64),
-        (124u32, 1.0 + 0.2 * i as f64),
+        (vr(VARIABLES, "g_hat"), 3000.0 + 500.0 * i as f64),
+        (vr(VARIABLES, "l2"), 1.0 + 0.2 * i as f64),
     ];
     let inputs = move |k: usize| {
         vec![
@@ -15,15 +16,23 @@ fn controller(i: usize) -> Vec<f64> {
             0.2 + 0.02 * i as f64,
         ]
     };
-    // SAFETY: api() is this FMU's exported functions.
+    let outputs = [
+        "current",
+        "s",
+        "theta1_hat",
+        "theta2_hat",
+        "theta3_hat",
+        "theta4_hat",
+    ];
+    // SAFETY: the FMU's own exported functions.
     unsafe {
-        fmi2::fuzz::drive(
+        fmi2_testkit::fuzz::drive(
             &api,
             &format!("ctrl{i}"),
             &params,
-            &[20, 21],
+            &vrs(VARIABLES, &["theta_meas", "theta_ref"]),
             inputs,
-            &[0, 1, 2, 3, 4, 5],
+            &vrs(VARIABLES, &outputs),
             4000,
             0.005,
         )
@@ -32,5 +41,5 @@ fn controller(i: usize) -> Vec<f64> {
 
 #[test]
 fn concurrent_instances_equal_sequential_ones() {
-    fmi2::fuzz::assert_concurrent_equals_sequential(5, controller);
+    fmi2_testkit::fuzz::assert_concurrent_equals_sequential(5, controller);
 }

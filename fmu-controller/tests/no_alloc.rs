@@ -2,22 +2,27 @@
 //! inputs, fmi2DoStep, fmi2GetReal of the outputs) performs no heap allocation.
 //! One test in this binary, so no other thread allocates meanwhile.
 
-use fmi2::alloc_count::CountingAlloc;
+use fmi2_testkit::alloc_count::CountingAlloc;
+use fmi2_testkit::vrs;
+use fmu_controller::VARIABLES;
 
 #[global_allocator]
 static ALLOC: CountingAlloc = CountingAlloc::new();
 
 #[test]
 fn step_path_does_not_allocate() {
-    let api = fmu_controller::fmi2_exports::api();
+    let api = fmi2_testkit::api!(fmu_controller);
     let inputs = |k: usize| vec![0.001 * k as f64, 0.2, 0.0];
     // SAFETY: the controller's own exported functions; three inputs as declared.
     let n = unsafe {
-        fmi2::fuzz::step_path_allocations(
+        fmi2_testkit::fuzz::step_path_allocations(
             &api,
-            &[20, 21, 22],
+            &vrs(VARIABLES, &["theta_meas", "theta_ref", "dtheta_ref"]),
             inputs,
-            &[0, 1, 2, 3, 6],
+            &vrs(
+                VARIABLES,
+                &["current", "s", "theta1_hat", "theta2_hat", "u_raw"],
+            ),
             2000,
             || ALLOC.count(),
         )

@@ -1,12 +1,13 @@
 //! Five fingers: instances on separate threads, stepped concurrently through the exported
 //! C functions, give bit for bit the results of running them one after another.
 
-use fmu_plant::fmi2_exports::api;
+use fmi2_testkit::{vr, vrs};
+use fmu_plant::VARIABLES;
 
 fn finger(i: usize) -> Vec<f64> {
-    let api = api();
+    let api = fmi2_testkit::api!(fmu_plant);
     // different heat transfer and load per finger; current pulses of different periods
-    let params = [(106u32, 120.0 + 20.0 * i as f64)];
+    let params = [(vr(VARIABLES, "h"), 120.0 + 20.0 * i as f64)];
     let inputs = move |k: usize| {
         let on = (k / (150 + 40 * i)).is_multiple_of(2);
         vec![
@@ -15,15 +16,15 @@ fn finger(i: usize) -> Vec<f64> {
             if k % 1000 < 40 { 0.1 } else { 0.0 },
         ]
     };
-    // SAFETY: api() is this FMU's exported functions.
+    // SAFETY: the FMU's own exported functions.
     unsafe {
-        fmi2::fuzz::drive(
+        fmi2_testkit::fuzz::drive(
             &api,
             &format!("finger{i}"),
             &params,
-            &[10, 11, 12],
+            &vrs(VARIABLES, &["current", "load_mass", "slack"]),
             inputs,
-            &[0, 1, 2, 3, 4],
+            &vrs(VARIABLES, &["theta", "omega", "T_wire", "R_m", "sigma"]),
             4000,
             0.005,
         )
@@ -32,5 +33,5 @@ fn finger(i: usize) -> Vec<f64> {
 
 #[test]
 fn concurrent_instances_equal_sequential_ones() {
-    fmi2::fuzz::assert_concurrent_equals_sequential(5, finger);
+    fmi2_testkit::fuzz::assert_concurrent_equals_sequential(5, finger);
 }

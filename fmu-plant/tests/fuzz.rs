@@ -1,15 +1,30 @@
 //! Random FMI call sequences through the exported C functions, checked against the
-//! FMI 2.0 Co-Simulation state machine (fmi2::fuzz). About 60 s by default;
+//! FMI 2.0 Co-Simulation state machine (fmi2_testkit::fuzz). About 60 s by default;
 //! SMAFMU_FUZZ_SECONDS sets the budget.
 
 #[test]
 fn call_sequences_agree_with_the_state_machine() {
-    let target = fmi2::fuzz::Target {
+    let target = fmi2_testkit::fuzz::Target {
         name: "SmaFingerPlant",
-        api: fmu_plant::fmi2_exports::api(),
-        vars: fmu_plant::VARIABLES.iter().map(|v| v.meta).collect(),
+        test_name: "call_sequences_agree_with_the_state_machine",
+        api: fmi2_testkit::api!(fmu_plant),
+        vars: fmi2_testkit::metas(fmu_plant::VARIABLES),
         good_steps: vec![0.005, 0.01, 0.0025, 0.001, 0.05],
         bad_steps: vec![4000.0],
+        // inputs over their working range; theta0 within the band where the
+        // pre-tension stays valid; n_sub at or above the stability minimum
+        tame: vec![
+            ("current", 0.0, 0.4),
+            ("load_mass", 0.0, 0.15),
+            ("slack", -0.3, 0.3),
+            ("theta0", 0.0, 0.1),
+            ("n_sub", 2.0, 8.0),
+        ],
     };
-    fmi2::fuzz::fuzz_test(target, concat!(env!("CARGO_MANIFEST_DIR"), "/../target"));
+    fmi2_testkit::fuzz::fuzz_test(target, concat!(env!("CARGO_MANIFEST_DIR"), "/../target"));
+}
+
+#[test]
+fn the_variable_table_keeps_its_rules() {
+    fmi2_testkit::table::check::<fmu_plant::SmaFingerPlant>();
 }

@@ -2,14 +2,16 @@
 //! inputs, fmi2DoStep, fmi2GetReal of the outputs) performs no heap allocation.
 //! One test in this binary, so no other thread allocates meanwhile.
 
-use fmi2::alloc_count::CountingAlloc;
+use fmi2_testkit::alloc_count::CountingAlloc;
+use fmi2_testkit::vrs;
+use fmu_plant::VARIABLES;
 
 #[global_allocator]
 static ALLOC: CountingAlloc = CountingAlloc::new();
 
 #[test]
 fn step_path_does_not_allocate() {
-    let api = fmu_plant::fmi2_exports::api();
+    let api = fmi2_testkit::api!(fmu_plant);
     let inputs = |k: usize| {
         vec![
             if (k / 200).is_multiple_of(2) {
@@ -23,11 +25,11 @@ fn step_path_does_not_allocate() {
     };
     // SAFETY: the plant's own exported functions; three inputs as declared.
     let n = unsafe {
-        fmi2::fuzz::step_path_allocations(
+        fmi2_testkit::fuzz::step_path_allocations(
             &api,
-            &[10, 11, 12],
+            &vrs(VARIABLES, &["current", "load_mass", "slack"]),
             inputs,
-            &[0, 1, 2, 3, 4],
+            &vrs(VARIABLES, &["theta", "omega", "T_wire", "R_m", "sigma"]),
             2000,
             || ALLOC.count(),
         )

@@ -21,7 +21,7 @@ fn close(got: f64, want: f64, what: &str, t: f64) {
 
 /// Step the FMU model with the §8.1 open-loop input and return the state at each k.
 fn open_loop(n_steps: usize, current: impl Fn(usize) -> f64) -> Vec<SmaFingerPlant> {
-    let mut m = fmi2::instance::start_model::<SmaFingerPlant>();
+    let mut m = fmi2::values::start_model::<SmaFingerPlant>();
     m.validate().unwrap();
     m.initialize().unwrap();
     let mut ev = Events::new();
@@ -130,7 +130,7 @@ fn spec_values_derived() {
 /// The table's start values are the spec's parameters.
 #[test]
 fn table_starts_equal_spec_defaults() {
-    let m = fmi2::instance::start_model::<SmaFingerPlant>();
+    let m = fmi2::values::start_model::<SmaFingerPlant>();
     assert_eq!(m.plant.p, Params::default());
 }
 
@@ -213,7 +213,7 @@ fn hysteresis_loop() {
 #[test]
 fn substep_convergence() {
     let run = |n_sub: i32| -> Option<Vec<f64>> {
-        let mut m = fmi2::instance::start_model::<SmaFingerPlant>();
+        let mut m = fmi2::values::start_model::<SmaFingerPlant>();
         m.plant.p.n_sub = n_sub;
         m.initialize().unwrap();
         let mut ev = Events::new();
@@ -262,7 +262,7 @@ fn substep_convergence() {
 /// The branch logic: heating from rest enters the heating branch, cooling the cooling branch.
 #[test]
 fn branch_modes() {
-    let mut m = fmi2::instance::start_model::<SmaFingerPlant>();
+    let mut m = fmi2::values::start_model::<SmaFingerPlant>();
     m.initialize().unwrap();
     let u = m.plant.held(0.3, 0.0, 0.0);
     assert_eq!(m.plant.eval(&m.plant.x, &u).mode, Mode::Heating);

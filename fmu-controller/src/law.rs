@@ -55,7 +55,7 @@ impl Default for Gains {
             use_prefilter: true,
             sat_reading: SAT_PRODUCT,
             etheta_source: ETHETA_MEASUREMENT,
-            ts: 0.005,
+            ts: sma_physics::TS,
             alpha: [4.0, 6.0, 4.0, 1.0],
             omega: 0.4,
             eps_a: 0.1,
@@ -255,9 +255,57 @@ pub struct Diag {
     pub reference: RefTuple,
 }
 
+/// Products of the gains that every sample needs, computed once per parameter change with
+/// exactly the operations the law would perform (so the same bits).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Invariants {
+    /// α_i / εa^i of the observer.
+    pub obs: [f64; 4],
+    /// 1/ĝ.
+    pub inv_g: f64,
+    /// ω_r³, 3ω_r², 3ω_r of the pre-filter's jerk.
+    pub w3: f64,
+    pub w2x3: f64,
+    pub wx3: f64,
+    /// k1·β1, β1 − 1, k2·β2, β2 − 1, 1 − β3, k3·β3 of the law.
+    pub k1b1: f64,
+    pub b1m1: f64,
+    pub k2b2: f64,
+    pub b2m1: f64,
+    pub one_m_b3: f64,
+    pub k3b3: f64,
+}
+
+impl Invariants {
+    pub fn of(g: &Gains) -> Self {
+        let ea = g.eps_a;
+        let w = g.omega_r;
+        Invariants {
+            obs: [
+                g.alpha[0] / ea,
+                g.alpha[1] / (ea * ea),
+                g.alpha[2] / (ea * ea * ea),
+                g.alpha[3] / (ea * ea * ea * ea),
+            ],
+            inv_g: 1.0 / g.g_hat,
+            w3: w * w * w,
+            w2x3: 3.0 * w * w,
+            wx3: 3.0 * w,
+            k1b1: g.k1 * g.beta1,
+            b1m1: g.beta1 - 1.0,
+            k2b2: g.k2 * g.beta2,
+            b2m1: g.beta2 - 1.0,
+            one_m_b3: 1.0 - g.beta3,
+            k3b3: g.k3 * g.beta3,
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Controller {
     pub g: Gains,
+    /// Derived from `g` by `derive` (call it after changing a gain).
+    pub k: Invariants,
     /// Observer state x̂ = [θ̂1, θ̂2, θ̂3, θ̂4].
     pub xhat: [f64; 4],
     /// Pre-filter state z = [θd, θ̇d, θ̈d].
@@ -273,12 +321,18 @@ impl Controller {
     pub fn new(g: Gains) -> Self {
         Controller {
             g,
+            k: Invariants::of(&g),
             xhat: [0.0; 4],
             z: [0.0; 3],
             u: 0.0,
             y_last: 0.0,
             diag: Diag::default(),
         }
+    }
+
+    /// Re-derive the cached gain products after a change of `g`.
+    pub fn derive(&mut self) {
+        self.k = Invariants::of(&self.g);
     }
 
     fn vgeso(&self) -> bool {
@@ -298,13 +352,14 @@ impl Controller {
 
     #[inline]
     fn jerk(&self, z: &[f64; 3], r: f64) -> f64 {
-        let w = self.g.omega_r;
-        w * w * w * (r - z[0]) - 3.0 * w * w * z[1] - 3.0 * w * z[2]
+        let k = &self.k;
+        k.w3 * (r - z[0]) - k.w2x3 * z[1] - k.wx3 * z[2]
     }
 
     /// §4.8: initialise from the first measurement y0 (and, in bypass mode, the
     /// reference tuple at t0); computes u_0.
     pub fn init(&mut self, y0: f64, bypass: RefTuple) {
+        self.derive();
         self.xhat = [y0, 0.0, 0.0, 0.0];
         self.y_last = y0;
         self.diag.gain = self.observer_gain(0.0);
@@ -331,16 +386,16 @@ impl Controller {
     pub fn step_applied(&mut self, y: f64, r: f64, bypass: RefTuple, u_applied: f64) {
         // 1. Observer (forward Euler, all right-hand sides from the old x̂, fed the applied u_k).
         let g = &self.g;
+        let k = &self.k.obs;
         let x = self.xhat;
         let e1 = x[0] - y;
         let gain = self.observer_gain(e1);
-        let ea = g.eps_a;
         let ge = gain * e1;
         self.xhat = [
-            x[0] + g.ts * (x[1] - (g.alpha[0] / ea) * ge),
-            x[1] + g.ts * (x[2] - (g.alpha[1] / (ea * ea)) * ge),
-            x[2] + g.ts * (x[3] + g.g_hat * u_applied - (g.alpha[2] / (ea * ea * ea)) * ge),
-            x[3] + g.ts * (-(g.alpha[3] / (ea * ea * ea * ea)) * ge),
+            x[0] + g.ts * (x[1] - k[0] * ge),
+            x[1] + g.ts * (x[2] - k[1] * ge),
+            x[2] + g.ts * (x[3] + g.g_hat * u_applied - k[2] * ge),
+            x[3] + g.ts * (-k[3] * ge),
         ];
         flush_subnormals(&mut self.xhat);
         self.diag.gain = gain;
@@ -368,6 +423,7 @@ impl Controller {
     #[inline]
     fn law(&mut self, reference: RefTuple) {
         let g = &self.g;
+        let k = &self.k;
         let [td, td1, td2, td3] = reference;
         let theta = if g.etheta_source == ETHETA_MEASUREMENT {
             self.y_last
@@ -381,11 +437,10 @@ impl Controller {
             + g.k1 * spow(e_theta, g.beta1)
             + g.k2 * spow(e_omega, g.beta2)
             + g.k3 * spow(e_a, g.beta3);
-        let a = (1.0 + g.k1 * g.beta1 * e_theta.abs().powf(g.beta1 - 1.0)) * e_omega
-            + g.k2 * g.beta2 * e_omega.abs().powf(g.beta2 - 1.0) * e_a;
-        let inv = 1.0 / g.g_hat;
-        let u_eq =
-            inv * (-e_a.abs().max(g.ea_min).powf(1.0 - g.beta3) / (g.k3 * g.beta3) * a + td3);
+        let a = (1.0 + k.k1b1 * e_theta.abs().powf(k.b1m1)) * e_omega
+            + k.k2b2 * e_omega.abs().powf(k.b2m1) * e_a;
+        let inv = k.inv_g;
+        let u_eq = inv * (-e_a.abs().max(g.ea_min).powf(k.one_m_b3) / k.k3b3 * a + td3);
         let u_sw = if g.kind == KIND_ANFTSMC {
             -inv * (g.l1 * spow(s, g.c1)
                 + g.l2 * s

@@ -69,53 +69,6 @@ impl AnftsmcController {
     }
 }
 
-const DISPLAY_DEG_S2: DisplayUnitDef = DisplayUnitDef::scaled("deg/s2", DEG_PER_RAD);
-const DISPLAY_DEG_S3: DisplayUnitDef = DisplayUnitDef::scaled("deg/s3", DEG_PER_RAD);
-const RAD_PER_DEG: f64 = std::f64::consts::PI / 180.0;
-
-const fn unit(name: &'static str, base: BaseUnit, display: &'static [DisplayUnitDef]) -> UnitDef {
-    UnitDef {
-        name,
-        base,
-        display,
-    }
-}
-
-//                                               kg  m   s  A  K rad
-pub const UNITS: &[UnitDef] = &[
-    UnitDef::new("rad", BaseUnit::new(0, 0, 0, 0, 0, 1), &[DISPLAY_DEG]),
-    UnitDef::new("rad/s", BaseUnit::new(0, 0, -1, 0, 0, 1), &[DISPLAY_DEG_S]),
-    unit(
-        "rad/s2",
-        BaseUnit::new(0, 0, -2, 0, 0, 1),
-        &[DISPLAY_DEG_S2],
-    ),
-    unit(
-        "rad/s3",
-        BaseUnit::new(0, 0, -3, 0, 0, 1),
-        &[DISPLAY_DEG_S3],
-    ),
-    UnitDef::new("A", BaseUnit::new(0, 0, 0, 1, 0, 0), &[]),
-    UnitDef::new("s", BaseUnit::new(0, 0, 1, 0, 0, 0), &[DISPLAY_MS]),
-    UnitDef::new("1/s", BaseUnit::new(0, 0, -1, 0, 0, 0), &[]),
-    // The law's own constants are defined in degrees (§4.1).
-    unit(
-        "deg",
-        BaseUnit::new(0, 0, 0, 0, 0, 1).scaled(RAD_PER_DEG),
-        &[],
-    ),
-    unit(
-        "deg/s2",
-        BaseUnit::new(0, 0, -2, 0, 0, 1).scaled(RAD_PER_DEG),
-        &[],
-    ),
-    unit(
-        "deg/(s3.A)",
-        BaseUnit::new(0, 0, -3, -1, 0, 1).scaled(RAD_PER_DEG),
-        &[],
-    ),
-];
-
 const fn gain(vr: u32, name: &'static str, desc: &'static str, start: f64) -> VarMeta {
     VarMeta::real(vr, name, desc).tunable(start)
 }
@@ -257,7 +210,7 @@ pub static VARIABLES: &[Var<AnftsmcController>] = &[
     ),
     Var::new(
         VarMeta::real(104, "Ts", "Sampling period [paper] 200 Hz; a communication step must be a whole number of samples")
-            .parameter(0.005)
+            .parameter(sma_physics::TS)
             .units("s", "ms"),
         real_rw!(c.g.ts),
     ),
@@ -322,9 +275,8 @@ impl Model for AnftsmcController {
                       controller, sampled at 200 Hz",
         author: "sma-fmu contributors",
         version: env!("CARGO_PKG_VERSION"),
-        units: UNITS,
         log_categories: fmi2::LOG_CATEGORIES,
-        default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 60.0, step_size: 0.005 },
+        default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 60.0, step_size: sma_physics::TS },
         capabilities: Capabilities {
             // Only whole multiples of Ts are accepted, so a master must keep h fixed.
             can_handle_variable_communication_step_size: false,
@@ -343,6 +295,10 @@ impl Model for AnftsmcController {
 
     fn validate(&self) -> Result<(), String> {
         self.c.g.validate()
+    }
+
+    fn tunables_changed(&mut self) {
+        self.c.derive();
     }
 
     fn initialize(&mut self) -> Result<(), String> {
@@ -402,39 +358,8 @@ impl Model for AnftsmcController {
         }
     }
 
+    /// The hidden state: parameters and inputs travel from the variable table.
     fn visit_state(&mut self, v: &mut dyn StateVisitor) {
-        let g = &mut self.c.g;
-        v.int(&mut g.kind);
-        v.boolean(&mut g.use_prefilter);
-        v.int(&mut g.sat_reading);
-        v.int(&mut g.etheta_source);
-        v.boolean(&mut g.use_current_input);
-        v.real(&mut g.ts);
-        v.reals(&mut g.alpha);
-        for x in [
-            &mut g.omega,
-            &mut g.eps_a,
-            &mut g.g_hat,
-            &mut g.beta1,
-            &mut g.beta2,
-            &mut g.beta3,
-            &mut g.k1,
-            &mut g.k2,
-            &mut g.k3,
-            &mut g.l1,
-            &mut g.l2,
-            &mut g.l3,
-            &mut g.c1,
-            &mut g.psi,
-            &mut g.s_delta,
-            &mut g.ea_min,
-            &mut g.omega_r,
-            &mut g.k_esmc,
-            &mut g.u_min,
-            &mut g.u_max,
-        ] {
-            v.real(x);
-        }
         v.reals(&mut self.c.xhat);
         v.reals(&mut self.c.z);
         v.real(&mut self.c.u);
@@ -454,15 +379,6 @@ impl Model for AnftsmcController {
             v.real(x);
         }
         v.reals(&mut d.reference);
-        for x in [
-            &mut self.theta_meas,
-            &mut self.theta_ref,
-            &mut self.dtheta_ref,
-            &mut self.ddtheta_ref,
-            &mut self.dddtheta_ref,
-        ] {
-            v.real(x);
-        }
         v.int(&mut self.last_sat);
     }
 
@@ -470,6 +386,7 @@ impl Model for AnftsmcController {
         if initialized {
             self.c.g.validate()?;
         }
+        self.c.derive();
         let c = &self.c;
         let finite = c
             .xhat

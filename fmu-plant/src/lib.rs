@@ -47,52 +47,6 @@ impl SmaFingerPlant {
     }
 }
 
-const DISPLAY_DEGC: DisplayUnitDef = DisplayUnitDef {
-    name: "degC",
-    factor: 1.0,
-    offset: -T0_C,
-};
-const DISPLAY_MPA: DisplayUnitDef = DisplayUnitDef::scaled("MPa", 1e-6);
-const DISPLAY_GPA: DisplayUnitDef = DisplayUnitDef::scaled("GPa", 1e-9);
-const DISPLAY_MPA_K: DisplayUnitDef = DisplayUnitDef::scaled("MPa/K", 1e-6);
-const DISPLAY_MM: DisplayUnitDef = DisplayUnitDef::scaled("mm", 1e3);
-const DISPLAY_G: DisplayUnitDef = DisplayUnitDef::scaled("g", 1e3);
-
-const fn unit(name: &'static str, base: BaseUnit, display: &'static [DisplayUnitDef]) -> UnitDef {
-    UnitDef {
-        name,
-        base,
-        display,
-    }
-}
-
-//                                          kg   m   s   A   K  rad
-pub const UNITS: &[UnitDef] = &[
-    UnitDef::new("rad", BaseUnit::new(0, 0, 0, 0, 0, 1), &[DISPLAY_DEG]),
-    UnitDef::new("rad/s", BaseUnit::new(0, 0, -1, 0, 0, 1), &[DISPLAY_DEG_S]),
-    UnitDef::new("K", BaseUnit::new(0, 0, 0, 0, 1, 0), &[DISPLAY_DEGC]),
-    unit(
-        "Pa",
-        BaseUnit::new(1, -1, -2, 0, 0, 0),
-        &[DISPLAY_MPA, DISPLAY_GPA],
-    ),
-    UnitDef::new("Pa/K", BaseUnit::new(1, -1, -2, 0, -1, 0), &[DISPLAY_MPA_K]),
-    UnitDef::new("A", BaseUnit::new(0, 0, 0, 1, 0, 0), &[]),
-    UnitDef::new("kg", BaseUnit::new(1, 0, 0, 0, 0, 0), &[DISPLAY_G]),
-    UnitDef::new("m", BaseUnit::new(0, 1, 0, 0, 0, 0), &[DISPLAY_MM]),
-    UnitDef::new("s", BaseUnit::new(0, 0, 1, 0, 0, 0), &[DISPLAY_MS]),
-    UnitDef::new("Ohm/m", BaseUnit::new(1, 1, -3, -2, 0, 0), &[]),
-    UnitDef::new("kg/m3", BaseUnit::new(1, -3, 0, 0, 0, 0), &[]),
-    UnitDef::new("J/(kg.K)", BaseUnit::new(0, 2, -2, 0, -1, 0), &[]),
-    UnitDef::new("W/(m2.K)", BaseUnit::new(1, 0, -3, 0, -1, 0), &[]),
-    UnitDef::new("N", BaseUnit::new(1, 1, -2, 0, 0, 0), &[]),
-    UnitDef::new("N/m", BaseUnit::new(1, 0, -2, 0, 0, 0), &[]),
-    UnitDef::new("N.s/m", BaseUnit::new(1, 0, -1, 0, 0, 0), &[]),
-    UnitDef::new("kg.m2", BaseUnit::new(1, 2, 0, 0, 0, 0), &[]),
-    UnitDef::new("m/s2", BaseUnit::new(0, 1, -2, 0, 0, 0), &[]),
-    UnitDef::new("W", BaseUnit::new(1, 2, -3, 0, 0, 0), &[]),
-];
-
 const fn p(
     vr: u32,
     name: &'static str,
@@ -279,9 +233,8 @@ impl Model for SmaFingerPlant {
                       and convection, hysteretic phase transformation, Tanaka law, spring-loaded joint",
         author: "sma-fmu contributors",
         version: env!("CARGO_PKG_VERSION"),
-        units: UNITS,
         log_categories: fmi2::LOG_CATEGORIES,
-        default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 60.0, step_size: 0.005 },
+        default_experiment: DefaultExperiment { start_time: 0.0, stop_time: 60.0, step_size: physics::TS_REF },
         capabilities: Capabilities {
             can_handle_variable_communication_step_size: true,
             can_get_and_set_fmu_state: true,
@@ -367,43 +320,8 @@ impl Model for SmaFingerPlant {
         }
     }
 
+    /// The hidden state: parameters and inputs travel from the variable table.
     fn visit_state(&mut self, v: &mut dyn StateVisitor) {
-        let p = &mut self.plant.p;
-        for x in [
-            &mut p.d,
-            &mut p.l0,
-            &mut p.rc,
-            &mut p.rho,
-            &mut p.i_max,
-            &mut p.cp,
-            &mut p.h,
-            &mut p.ta,
-            &mut p.ms,
-            &mut p.mf,
-            &mut p.a_s,
-            &mut p.af,
-            &mut p.ca,
-            &mut p.cm,
-            &mut p.e,
-            &mut p.omega,
-            &mut p.theta_t,
-            &mut p.r,
-            &mut p.r_l,
-            &mut p.f_l0,
-            &mut p.k_s,
-            &mut p.j0,
-            &mut p.c,
-            &mut p.l_m,
-            &mut p.g,
-            &mut p.tau_delta,
-            &mut p.theta0,
-        ] {
-            v.real(x);
-        }
-        v.int(&mut p.n_sub);
-        v.real(&mut self.current);
-        v.real(&mut self.load_mass);
-        v.real(&mut self.slack);
         v.reals(&mut self.plant.x);
         v.real(&mut self.plant.r_ma);
         v.real(&mut self.plant.r_am);
@@ -422,11 +340,8 @@ impl Model for SmaFingerPlant {
             .iter()
             .chain([&self.plant.r_ma, &self.plant.r_am])
             .all(|v| v.is_finite());
-        let inputs = [self.current, self.load_mass, self.slack]
-            .iter()
-            .all(|v| v.is_finite());
-        if !(finite && inputs && (0.0..=1.0).contains(&self.plant.x[3])) {
-            return Err("a state, memory or input value is non-finite or out of range".into());
+        if !(finite && (0.0..=1.0).contains(&self.plant.x[3])) {
+            return Err("a state or memory value is non-finite or out of range".into());
         }
         Ok(())
     }

@@ -38,7 +38,8 @@ pub struct Params {
     pub n_sub: i32,
 }
 
-pub const T0_C: f64 = 273.15;
+/// 0 °C in kelvin (the project's one definition).
+pub use sma_physics::ZERO_CELSIUS as T0_C;
 
 impl Default for Params {
     /// The spec's values (§2). The FMU's start values come from its variable table;
@@ -288,7 +289,7 @@ impl Params {
     }
 
     /// τ_l of §3.6.
-    #[inline]
+    #[inline(always)]
     pub fn load_torque(&self, theta: f64, m_l: f64) -> f64 {
         // one sincos call: the trigonometry dominates the cost of a right-hand side
         let (s, c) = theta.sin_cos();
@@ -334,7 +335,7 @@ impl Plant {
     }
 
     /// σ_trial of §3.3.
-    #[inline]
+    #[inline(always)]
     pub fn sigma_trial(&self, x: &State) -> f64 {
         let p = &self.p;
         self.d.sigma_ref - self.d.e_r_l0 * (x[1] + x[4])
@@ -342,14 +343,14 @@ impl Plant {
             + p.theta_t * (x[0] - p.ta)
     }
 
-    #[inline]
+    #[inline(always)]
     fn t_dot(&self, x: &State, i: f64) -> f64 {
         let p = &self.p;
         (i * i * p.rc - self.d.h_ac * (x[0] - p.ta)) / self.d.m_cp
     }
 
     /// σ, taut and the explicit driving rates ξA, ξM at x (§3.3, §3.7).
-    #[inline]
+    #[inline(always)]
     fn drive(&self, x: &State, t_dot: f64, delta_dot: f64) -> (Eval, f64, f64) {
         let p = &self.p;
         let eps_dot = -p.r * (x[2] + delta_dot) / p.l0;
@@ -384,7 +385,7 @@ impl Plant {
     }
 
     /// σ, taut and the branch mode at x with the held inputs.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, x: &State, u: &Held) -> Eval {
         self.drive(
             x,
@@ -395,7 +396,7 @@ impl Plant {
     }
 
     /// The right-hand side f(x) of §3.9, with the memories frozen.
-    #[inline]
+    #[inline(always)]
     pub fn rhs(&self, x: &State, u: &Held) -> State {
         let p = &self.p;
         let dv = &self.d;
@@ -439,6 +440,7 @@ impl Plant {
     }
 
     /// §3.8 heating memory from (T, σ, R).
+    #[inline(always)]
     pub fn heating_memory(&self, x: &State, sigma: f64) -> f64 {
         let xa = self.d.a_a * (x[0] - self.p.a_s - sigma / self.p.ca);
         if xa > 0.0 && xa < PI {
@@ -454,6 +456,7 @@ impl Plant {
     }
 
     /// §3.8 cooling memory from (T, σ, R).
+    #[inline(always)]
     pub fn cooling_memory(&self, x: &State, sigma: f64) -> f64 {
         let xm = self.d.a_m * (x[0] - self.p.mf - sigma / self.p.cm);
         if xm > 0.0 && xm < PI {
@@ -478,7 +481,7 @@ impl Plant {
 
     /// One classical RK4 substep (§3.9), then clamp R and update the memories.
     /// Returns the mode and tautness at the new state, for event logging.
-    #[inline]
+    #[inline(always)]
     pub fn substep(&mut self, u: &Held, h: f64) -> Eval {
         let x = self.x;
         let hh = h / 2.0;
@@ -525,7 +528,7 @@ pub fn clip(x: f64, lo: f64, hi: f64) -> f64 {
 }
 
 /// The spec's sampling period: n_sub substeps are defined per 5 ms.
-pub const TS_REF: f64 = 0.005;
+pub use sma_physics::TS as TS_REF;
 
 /// A state decaying to rest (θ̇ → 0 with the −720 1/s damper mode) underflows into the
 /// subnormal range, where x86 arithmetic is ~50× slower: a finger at rest would cost
@@ -540,7 +543,7 @@ pub fn flush_subnormals(x: &mut [f64]) {
     }
 }
 
-#[inline]
+#[inline(always)]
 fn add(x: &State, h: f64, k: &State) -> State {
     [
         x[0] + h * k[0],

@@ -1,17 +1,156 @@
-//! `cargo bench -p packaging`: the same figures as `smafmu bench`, on the FMUs in dist/
-//! (run `smafmu build` first).
+//! `cargo bench -p packaging`: criterion benchmarks of the packaged FMUs through their
+//! exported C functions (what an importer pays), on the FMUs in dist/ (run `smafmu build`
+//! first). With SMAFMU_BENCH_BASELINE=DIR the same benchmarks also run on the FMUs in DIR
+//! (e.g. an earlier build), in the same run, so before/after figures share the machine's
+//! state.
 
-fn main() {
+use std::hint::black_box;
+use std::path::{Path, PathBuf};
+use std::rc::Rc;
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use packaging::importer::{Fmu, Slave};
+
+const TS: f64 = sma_physics::TS;
+
+fn ready(fmu: &Rc<Fmu>, name: &str) -> Slave {
+    let mut s = Slave::new(fmu, name).unwrap();
+    s.setup(0.0).unwrap();
+    s.enter_init().unwrap();
+    s.exit_init().unwrap();
+    s
+}
+
+/// (label, dist directory): dist/ and, if given, the baseline.
+fn dists() -> Vec<(String, PathBuf)> {
     let root = packaging::package::workspace_root();
-    let work = std::env::temp_dir().join(format!("smafmu-cargo-bench-{}", std::process::id()));
-    match packaging::bench::run(&root.join("dist"), &work) {
-        Ok(f) => packaging::bench::print(&f),
-        Err(e) => {
-            eprintln!(
-                "bench: {e} (build the FMUs first: cargo run --release -p packaging -- build)"
-            );
-            std::process::exit(1);
-        }
+    let mut v = vec![("current".to_string(), root.join("dist"))];
+    if let Some(b) = std::env::var_os("SMAFMU_BENCH_BASELINE") {
+        v.push(("baseline".to_string(), PathBuf::from(b)));
+    }
+    v
+}
+
+fn load(dist: &Path, name: &str, work: &Path) -> Rc<Fmu> {
+    Fmu::load(&dist.join(format!("{name}.fmu")), work).unwrap_or_else(|e| {
+        panic!("{e} (build the FMUs first: cargo run --release -p packaging -- build)")
+    })
+}
+
+fn benches(c: &mut Criterion) {
+    let work = std::env::temp_dir().join(format!("smafmu-bench-{}", std::process::id()));
+    for (label, dist) in dists() {
+        let work = work.join(&label);
+        let plant = load(&dist, "SmaFingerPlant", &work);
+        let ctrl = load(&dist, "AnftsmcController", &work);
+        let cur = plant.real("current").unwrap();
+        let meas = ctrl.real("theta_meas").unwrap();
+        let sref = ctrl.real("theta_ref").unwrap();
+        let theta = plant.real("theta").unwrap();
+        let u_out = ctrl.real("current").unwrap();
+
+        // Plant doStep: a current pulse train keeps the wire cycling through its bands.
+        let mut g = c.benchmark_group("plant fmi2DoStep (h = 5 ms)");
+        let mut p = ready(&plant, "bench-plant");
+        let mut k = 0u64;
+        g.bench_function(BenchmarkId::from_parameter(&label), |b| {
+            b.iter(|| {
+                if k.is_multiple_of(400) {
+                    p.set_reals(
+                        &[cur],
+                        &[if (k / 400).is_multiple_of(2) {
+                            0.3
+                        } else {
+                            0.0
+                        }],
+                    )
+                    .unwrap();
+                }
+                p.do_step(black_box(k as f64 * TS), TS).unwrap();
+                k += 1;
+            })
+        });
+        g.finish();
+
+        let mut g = c.benchmark_group("controller fmi2DoStep");
+        let mut cs = ready(&ctrl, "bench-ctrl");
+        cs.set_reals(&[sref], &[0.35]).unwrap();
+        let mut k = 0u64;
+        g.bench_function(BenchmarkId::from_parameter(&label), |b| {
+            b.iter(|| {
+                if k.is_multiple_of(50) {
+                    cs.set_reals(&[meas], &[0.3 * (k as f64 * 1e-4).sin()])
+                        .unwrap();
+                }
+                cs.do_step(black_box(k as f64 * TS), TS).unwrap();
+                k += 1;
+            })
+        });
+        g.finish();
+
+        // A whole Jacobi macro step of the finger loop: 2 GetReal, 2 SetReal, 2 DoStep.
+        let mut g = c.benchmark_group("closed-loop macro step");
+        let mut p = ready(&plant, "bench-plant");
+        let mut cs = ready(&ctrl, "bench-ctrl");
+        cs.set_reals(&[sref], &[0.35]).unwrap();
+        let mut k = 0u64;
+        let (mut y, mut u) = ([0.0], [0.0]);
+        g.bench_function(BenchmarkId::from_parameter(&label), |b| {
+            b.iter(|| {
+                let t = k as f64 * TS;
+                p.get_reals(&[theta], &mut y).unwrap();
+                cs.get_reals(&[u_out], &mut u).unwrap();
+                p.set_reals(&[cur], &u).unwrap();
+                p.do_step(t, TS).unwrap();
+                cs.set_reals(&[meas], &y).unwrap();
+                cs.do_step(t, TS).unwrap();
+                k += 1;
+            })
+        });
+        g.finish();
+
+        // A 60 s open-loop run (MODEL_SPEC §8.1 input), instantiate to free.
+        let mut g = c.benchmark_group("60 s open-loop plant run");
+        g.sample_size(20);
+        g.bench_function(BenchmarkId::from_parameter(&label), |b| {
+            b.iter(|| {
+                let mut p = ready(&plant, "bench-60s");
+                for k in 0..12_000 {
+                    p.set_reals(&[cur], &[if k < 400 { 0.25 } else { 0.0 }])
+                        .unwrap();
+                    p.do_step(k as f64 * TS, TS).unwrap();
+                }
+            })
+        });
+        g.finish();
+
+        let mut g = c.benchmark_group("plant fmi2SetReal of one input");
+        let mut p = ready(&plant, "bench-set");
+        let mut k = 0u64;
+        g.bench_function(BenchmarkId::from_parameter(&label), |b| {
+            b.iter(|| {
+                p.set_reals(&[cur], &[if k.is_multiple_of(2) { 0.25 } else { 0.0 }])
+                    .unwrap();
+                k += 1;
+            })
+        });
+        g.finish();
+
+        let mut g = c.benchmark_group("plant instantiate, set up, initialize, free");
+        g.bench_function(BenchmarkId::from_parameter(&label), |b| {
+            b.iter(|| drop(ready(&plant, "bench-life")))
+        });
+        g.finish();
     }
     let _ = std::fs::remove_dir_all(&work);
 }
+
+criterion_group! {
+    name = fmu;
+    config = Criterion::default()
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(3));
+    targets = benches
+}
+criterion_main!(fmu);

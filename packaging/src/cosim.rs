@@ -164,7 +164,7 @@ pub fn closed_loop(
             co[0],
             co[1],
             deg(po[1]),
-            po[2] - 273.15,
+            po[2] - sma_physics::ZERO_CELSIUS,
             po[3],
             po[4] / 1e6,
             is_taut,
@@ -220,7 +220,7 @@ pub fn observer_run(
     let mut rm = Vec::with_capacity(n + 1);
     for k in 0..=n {
         th.push(deg(plant.get("theta")?));
-        temp.push(plant.get("T_wire")? - 273.15);
+        temp.push(plant.get("T_wire")? - sma_physics::ZERO_CELSIUS);
         rm.push(plant.get("R_m")?);
         if k < n {
             plant.set("current", u(k))?;

@@ -1,7 +1,6 @@
 //! The packaging tool as a library: packaging, the importer, the co-simulation runner,
 //! metrics, plots, the report, the SSP file and the benchmarks.
 
-pub mod bench;
 pub mod cosim;
 pub mod experiments;
 pub mod importer;
@@ -11,3 +10,4 @@ pub mod plots;
 pub mod scenario;
 pub mod soak;
 pub mod ssp;
+pub mod zipping;

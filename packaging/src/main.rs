@@ -1,7 +1,7 @@
 //! smafmu: build and package the SMA finger FMUs, and co-simulate them through their
 //! FMI 2.0 C API to reproduce the paper's experiments.
 
-use packaging::{bench, experiments, package, soak};
+use packaging::{experiments, package, soak};
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -11,7 +11,6 @@ const USAGE: &str = "usage:
   smafmu run [--dist DIR] [--experiments DIR] [--out DIR] [--no-plots]
                                            co-simulate every experiment file, write CSVs, plots, REPORT.md
   smafmu all                               build, then run (the README's main command)
-  smafmu bench [--dist DIR]                time the exported C functions of the packaged FMUs
   smafmu soak [--dist DIR] [--seconds S] [--seed N]
                                            long random closed loop (default 3600 s): NaN, time, memory, digest";
 
@@ -103,12 +102,6 @@ fn main() -> ExitCode {
             let work = std::env::temp_dir().join(format!("smafmu-soak-{}", std::process::id()));
             let r = soak::run(&o.dist, &work, o.seconds, o.seed)
                 .map(|r| println!("{}", soak::to_json(&r)));
-            let _ = std::fs::remove_dir_all(&work);
-            r
-        }
-        "bench" => {
-            let work = std::env::temp_dir().join(format!("smafmu-bench-{}", std::process::id()));
-            let r = bench::run(&o.dist, &work).map(|f| bench::print(&f));
             let _ = std::fs::remove_dir_all(&work);
             r
         }

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-pub const TS: f64 = 0.005;
+pub use sma_physics::TS;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -171,7 +171,7 @@ pub fn write(dist: &Path, fmus: &[PathBuf]) -> Result<PathBuf, String> {
         ssv("controller", ctrl).into_bytes(),
     ));
     let dest = dist.join(format!("{NAME}.ssp"));
-    let zipped = crate::package::zip_entries(&mut entries)?;
+    let zipped = crate::zipping::zip_entries(&mut entries)?;
     std::fs::write(&dest, zipped).map_err(|e| format!("{}: {e}", dest.display()))?;
     println!("wrote {}", dest.display());
     Ok(dest)

@@ -26,6 +26,9 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 DIST = pathlib.Path(os.environ.get("SMAFMU_DIST", ROOT / "dist"))
 PLANT = DIST / "SmaFingerPlant.fmu"
 CONTROLLER = DIST / "AnftsmcController.fmu"
+# Every FMU the project ships: the generic tests (validation, conformance, state) run on
+# each, present and future.
+ALL_FMUS = sorted(DIST.glob("*.fmu"))
 TS = 0.005
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
@@ -77,8 +80,12 @@ class Instance:
         self.t = 0.0
         self.k = 0
 
+    _logger_hook = None
+
     def _logger(self, env, name, status, category, message):
         self.log.append((status, (category or b"").decode(), (message or b"").decode("utf-8", "replace")))
+        if self._logger_hook is not None:  # raw bytes, for tests of the message path itself
+            self._logger_hook((name, message))
 
     def messages(self, status=None) -> str:
         return "\n".join(m for s, _, m in self.log if status is None or s == status)

@@ -14,6 +14,7 @@ cargo run --release -q -p packaging -- build
 echo "==> cargo test (fuzzing: ${SMAFMU_FUZZ_SECONDS:-60} s per FMU)"
 cargo test --workspace --release -q
 echo "==> FMPy / libcosim tests"
-"$PYTHON" -m pytest tests -q -p no:cacheprovider
+rm -rf target/conformance/python
+"$PYTHON" -m pytest tests -q -p no:cacheprovider --junitxml=target/conformance/pytest.xml
 echo "==> conformance table (target/conformance/TABLE.md)"
 "$PYTHON" tests/conformance_table.py

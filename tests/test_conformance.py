@@ -3,9 +3,13 @@ argument rules, through their raw exported C functions (ctypes on the library FM
 loaded), including the calls FMPy itself never makes: NULL pointers, raw buffers.
 
 Expected outcomes come from the standard's tables written out here, not from the
-implementation. Every call is counted into target/conformance/python.json."""
+implementation. Every call is counted; each test runs in a forked process (pytest-forked),
+so that a crash is reported as a crash of that test and counted by
+tests/conformance_table.py; each test appends its counts to
+target/conformance/python/<test>.json."""
 
 import ctypes as C
+import hashlib
 import json
 import math
 import pathlib
@@ -15,7 +19,7 @@ from collections import Counter
 
 import pytest
 
-from fmu import CONTROLLER, ERROR, OK, PLANT, ROOT, TS, Fmu
+from fmu import ALL_FMUS, ERROR, OK, ROOT, TS, Fmu
 
 DISCARD, FATAL = 2, 4
 STATES = ["instantiated", "initializationMode", "stepComplete", "terminated", "error"]
@@ -48,14 +52,19 @@ UNSUPPORTED = ["fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives", "f
 EXPECTED_OK = {"fmi2GetStatus": DISCARD, "fmi2GetIntegerStatus": DISCARD, "fmi2GetStringStatus": DISCARD}
 
 COUNTS = Counter()
-OUT = ROOT / "target" / "conformance"
+OUT = ROOT / "target" / "conformance" / "python"
+IDS = [p.stem for p in ALL_FMUS]
+pytestmark = pytest.mark.forked
 
 
-@pytest.fixture(scope="module", autouse=True)
-def write_counts():
+@pytest.fixture(autouse=True)
+def write_counts(request):
+    """Each test runs in its own forked process: it writes what it counted itself."""
+    COUNTS.clear()
     yield
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "python.json").write_text(json.dumps(COUNTS, indent=1, sort_keys=True))
+    name = hashlib.sha256(request.node.nodeid.encode()).hexdigest()[:16]
+    (OUT / f"{name}.json").write_text(json.dumps({"test": request.node.nodeid, **COUNTS}, sort_keys=True))
 
 
 class Raw:
@@ -181,7 +190,7 @@ def saved_state(raw):
     return {"state": p, "blob": buf.raw}
 
 
-@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
+@pytest.mark.parametrize("path", ALL_FMUS, ids=IDS)
 @pytest.mark.parametrize("fname", sorted(ALLOWED) + UNSUPPORTED)
 def test_every_function_in_every_state(path, fname):
     for state in STATES:
@@ -209,7 +218,7 @@ def test_every_function_in_every_state(path, fname):
         raw.free()
 
 
-@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
+@pytest.mark.parametrize("path", ALL_FMUS, ids=IDS)
 def test_set_rules_by_causality_and_variability(path):
     md = Fmu.get(path).md
     for v in md.modelVariables:
@@ -235,7 +244,7 @@ def test_set_rules_by_causality_and_variability(path):
             raw.free()
 
 
-@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
+@pytest.mark.parametrize("path", ALL_FMUS, ids=IDS)
 def test_null_pointers_unknown_references_wrong_types(path):
     raw = Raw(path)
     raw.to("stepComplete")
@@ -288,7 +297,7 @@ def test_null_pointers_unknown_references_wrong_types(path):
     raw.free()
 
 
-@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
+@pytest.mark.parametrize("path", ALL_FMUS, ids=IDS)
 def test_bad_steps_and_values(path):
     for h in [0.0, -TS, math.nan, math.inf, -math.inf]:
         raw = Raw(path)
@@ -331,7 +340,7 @@ def test_bad_steps_and_values(path):
             raw.free()
 
 
-@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
+@pytest.mark.parametrize("path", ALL_FMUS, ids=IDS)
 def test_reset_and_free_in_every_state(path):
     for state in STATES + ["after reset"]:
         raw = Raw(path)
@@ -344,7 +353,7 @@ def test_reset_and_free_in_every_state(path):
         COUNTS["reset/free cases"] += 1
 
 
-@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
+@pytest.mark.parametrize("path", ALL_FMUS, ids=IDS)
 def test_deserialize_refuses_bad_buffers(path):
     raw = Raw(path)
     raw.to("stepComplete")
@@ -357,7 +366,7 @@ def test_deserialize_refuses_bad_buffers(path):
     buf = C.create_string_buffer(size.value)
     assert raw.call("fmi2SerializeFMUstate", p, buf, size) == OK
     blob = buf.raw
-    other = PLANT if path == CONTROLLER else CONTROLLER
+    other = next(p for p in ALL_FMUS if p != path)
     foreign = saved_state(Raw(other))["blob"]
     cases = {"zero-length": b"", "truncated": blob[:-1], "header only": blob[:20], "other FMU": foreign,
              "wrong version": blob[:8] + bytes([9]) + blob[9:], "garbage": bytes(range(256)) * 4}
@@ -385,24 +394,120 @@ def test_deserialize_refuses_bad_buffers(path):
     raw.free()
 
 
-@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
+@pytest.mark.parametrize("path", ALL_FMUS, ids=IDS)
 def test_logging_with_percent_and_unicode(path):
+    """Messages reach the host byte for byte through its printf formatting: `%` escaped,
+    UTF-8 intact, the instance name as given."""
     f = Fmu.get(path)
-    inst = f.instance("Finger %s %d %n ünï 手指", logging_on=True, categories=["logAll"])
+    name = "Finger %s %d %n ünï 手指"
+    raw_log = []
+    inst = f.instance(name, logging_on=True, categories=["logAll"])
+    inst._logger_hook = raw_log.append
     inst.init()
     lib = inst.s.dll
     st = lib.fmi2SetDebugLogging(C.c_void_p(inst.s.component), 1, 1, (C.c_char_p * 1)("bogus %n %s Ω".encode()))
     assert st == ERROR
-    text = inst.messages()
-    assert 'unknown log category "bogus %n %s Ω"' in text
-    # every message arrived, none garbled by printf formatting
-    assert all(isinstance(m, str) for _, _, m in inst.log)
+    # FMPy's proxy ran the message through vsnprintf: an unescaped % would have eaten it
+    assert any(m == 'fmi2SetDebugLogging: unknown log category "bogus %n %s Ω" (declared: logEvents, '
+               'logStatusWarning, logStatusDiscard, logStatusError, logStatusFatal, logAll)'.encode()
+               for _, m in raw_log), raw_log
+    assert raw_log and all(n == name.encode() for n, _ in raw_log)
+    for _, m in raw_log:
+        m.decode("utf-8")  # strict: no byte was mangled
     COUNTS["logging cases"] += 1
     inst.free()
 
 
+@pytest.mark.parametrize("path", ALL_FMUS, ids=IDS)
+def test_freed_and_forged_handles_are_refused_without_touching_memory(path):
+    f = Fmu.get(path)
+    probe = f.instance("probe")
+    lib = probe.s.dll
+    lib.fmi2Instantiate.restype = C.c_void_p
+    lib.fmi2FreeInstance.restype = None
+    lib.fmi2DoStep.restype = C.c_int
+    lib.fmi2Reset.restype = C.c_int
+    cb = probe._cb
+    a = lib.fmi2Instantiate(b"a", 1, f.md.guid.encode(), None, C.byref(cb), 0, 0)
+    assert a
+    lib.fmi2FreeInstance(C.c_void_p(a))
+    lib.fmi2FreeInstance(C.c_void_p(a))  # a second free is a no-op
+    b = lib.fmi2Instantiate(b"b", 1, f.md.guid.encode(), None, C.byref(cb), 0, 0)
+    assert b and b != a, "a new instance never gets the handle of a freed one"
+    assert lib.fmi2Reset(C.c_void_p(a)) == ERROR
+    assert lib.fmi2DoStep(C.c_void_p(a), C.c_double(0), C.c_double(TS), 1) == ERROR
+    # b is untouched by the calls on a: it is still freshly instantiated
+    assert lib.fmi2SetupExperiment(C.c_void_p(b), 0, C.c_double(0), C.c_double(0), 0, C.c_double(0)) == OK
+    for forged in (1, 8, 0xDEADBEEF, a + 8, b + 1, 2**63):
+        assert lib.fmi2Reset(C.c_void_p(forged)) == ERROR
+        COUNTS["forged-handle calls"] += 1
+    lib.fmi2FreeInstance(C.c_void_p(0xDEADBEEF0))
+    lib.fmi2FreeInstance(C.c_void_p(b))
+    probe.free()
+
+
+@pytest.mark.parametrize("path", ALL_FMUS, ids=IDS)
+def test_array_lengths_and_alignment_are_bounded(path):
+    raw = Raw(path)
+    raw.to("stepComplete")
+    vr = (C.c_uint * 1)(raw.first_real().valueReference)
+    out = (C.c_double * 1)()
+    for n in (2**20, 2**40, 2**63):
+        assert raw.call("fmi2GetReal", vr, C.c_size_t(n), out) == ERROR
+        assert raw.call("fmi2Reset") == OK
+        raw.to("stepComplete")
+        COUNTS["oversized nvr"] += 1
+    assert "exceeds" in raw.log()
+    buf = (C.c_uint * 4)(0, 0, 0, 0)
+    misaligned = C.cast(C.c_void_p(C.addressof(buf) + 1), C.POINTER(C.c_uint))
+    assert raw.call("fmi2GetReal", misaligned, C.c_size_t(1), out) == ERROR
+    assert "misaligned" in raw.log()
+    raw.free()
+
+
+@pytest.mark.parametrize("path", ALL_FMUS, ids=IDS)
+def test_a_logger_that_calls_back_into_the_instance_is_refused_cleanly(path):
+    f = Fmu.get(path)
+    inst = f.instance("reentrant", logging_on=True)
+    lib = inst.s.dll
+    lib.fmi2GetReal.restype = C.c_int
+    lib.fmi2FreeInstance.restype = None
+    vr = (C.c_uint * 1)(next(v for v in f.md.modelVariables if v.type == "Real").valueReference)
+    inner = []
+
+    def reenter(_name, _msg):
+        out = (C.c_double * 1)()
+        inner.append(lib.fmi2GetReal(C.c_void_p(inst.s.component), vr, C.c_size_t(1), out))
+        lib.fmi2FreeInstance(C.c_void_p(inst.s.component))  # refused too: the instance stays
+
+    inst._logger_hook = lambda nm: reenter(*nm)
+    inst.s.setupExperiment(startTime=0.0)
+    inst.s.enterInitializationMode()
+    st = lib.fmi2SetDebugLogging(C.c_void_p(inst.s.component), 1, 1, (C.c_char_p * 1)(b"nope"))
+    assert st == ERROR and inner and all(s == ERROR for s in inner), inner
+    inst._logger_hook = None
+    # the outer call completed normally and the instance is alive and usable
+    assert inst.raw("fmi2Reset") == OK
+    inst.init()
+    inst.step()
+    COUNTS["re-entrant calls"] += len(inner)
+    inst.free()
+
+
+@pytest.mark.parametrize("path", ALL_FMUS, ids=IDS)
+def test_the_error_state_names_its_cause_and_the_way_out(path):
+    raw = Raw(path)
+    raw.to("stepComplete")
+    assert raw.call("fmi2DoStep", C.c_double(0.0), C.c_double(-1.0), 1) == ERROR
+    assert raw.call("fmi2DoStep", C.c_double(0.0), C.c_double(TS), 1) == ERROR
+    last = raw.i.log[-1][2]
+    assert "illegal call sequence" in last and "communicationStepSize = -1" in last, last
+    assert "fmi2Reset" in last and "fmi2SetFMUstate" in last and "fmi2FreeInstance" in last, last
+    raw.free()
+
+
 def test_instantiate_refusals_are_logged_not_crashed():
-    f = Fmu.get(PLANT)
+    f = Fmu.get(ALL_FMUS[0])
     inst = f.instance("probe")
     lib = inst.s.dll
     lib.fmi2Instantiate.restype = C.c_void_p

@@ -27,44 +27,6 @@ def check_rows():
     return rows
 
 
-@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
-def test_fmpy_validation_reports_no_problem(path):
-    assert validate_fmu(str(path)) == []
-
-
-@pytest.mark.parametrize("path", [PLANT, CONTROLLER], ids=["plant", "controller"])
-def test_model_description_rules(path):
-    md = Fmu.get(path).md
-    xml = zipfile.ZipFile(path).read("modelDescription.xml").decode()
-    # GUID = hash of the canonical XML (the same text with an empty guid)
-    canonical = xml.replace(f'guid="{md.guid}"', 'guid=""', 1)
-    h = hashlib.sha256(canonical.encode()).hexdigest()
-    assert md.guid == "{%s-%s-%s-%s-%s}" % (h[:8], h[8:12], h[12:16], h[16:20], h[20:32])
-    units = {u.name: u for u in md.unitDefinitions}
-    shown = {d.name for u in md.unitDefinitions for d in u.displayUnits}
-    assert {"deg"} <= shown
-    vrs = set()
-    for v in md.modelVariables:
-        assert v.description, v.name
-        assert (v.valueReference not in vrs), f"duplicate vr {v.valueReference}"
-        vrs.add(v.valueReference)
-        if v.unit is not None:
-            assert v.unit in units, f"{v.name}: unit {v.unit} not in UnitDefinitions"
-        if v.displayUnit is not None:
-            assert v.displayUnit in {d.name for d in units[v.unit].displayUnits}
-        if v.causality in ("input", "parameter"):
-            assert v.start is not None, f"{v.name} has no start"
-    outputs = [v for v in md.modelVariables if v.causality == "output"]
-    assert [u.variable for u in md.outputs] == outputs
-    for u in md.outputs:
-        assert u.dependencies == [], f"{u.variable.name} must have no direct feed-through"
-    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
-    assert md.defaultExperiment.stepSize == "0.005" or float(md.defaultExperiment.stepSize) == 0.005
-    names = {c.name for c in md.logCategories}
-    assert {"logStatusWarning", "logStatusError", "logStatusFatal", "logAll", "logEvents"} <= names
-    assert "Test" not in xml and "generationDateAndTime" not in xml  # no date: reproducible
-
-
 def test_fmu_is_reproducible_and_complete():
     names = zipfile.ZipFile(PLANT).namelist()
     assert names == sorted(names)
@@ -247,7 +209,8 @@ def test_call_order_and_step_size_errors():
 
 
 def test_fmpy_style_step_sizes_equal_exact_steps():
-    """simulate_fmu passes (k+1)h - kh: it must give the results of h = 0.005 to 1e-12."""
+    """simulate_fmu passes (k+1)h - kh: the step is snapped to the anchored h, so the
+    results are those of h = 0.005 bit for bit (without snapping they differ by ~4e-13)."""
     f = Fmu.get(PLANT)
     a, b = f.instance("a"), f.instance("b")
     a.init()
@@ -261,7 +224,8 @@ def test_fmpy_style_step_sizes_equal_exact_steps():
         b.s.doStep(t0, t1 - t0)
         ra.append(a.get_reals(["theta", "T_wire", "R_m"]))
         rb.append(b.get_reals(["theta", "T_wire", "R_m"]))
-    assert np.max(np.abs(np.array(ra) - np.array(rb))) <= 1e-12 * 400
+    assert any((k + 1) * TS - k * TS != TS for k in range(1000)), "the test needs inexact step sizes"
+    assert np.array_equal(np.array(ra), np.array(rb))
     a.free()
     b.free()
 

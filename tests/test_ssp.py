@@ -48,7 +48,7 @@ def test_fmpy_ssp_master_tracks_the_set_point():
 
 
 def test_libcosim_runs_the_ssp(tmp_path):
-    pytest.importorskip("libcosimpy")
+    # a plain import: a missing libcosimpy must fail the run, not skip this test
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver

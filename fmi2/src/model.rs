@@ -10,11 +10,26 @@ pub enum Access<M> {
     Boolean(fn(&M) -> bool, Option<fn(&mut M, bool)>),
 }
 
+// Plain function pointers and metadata: copyable whatever M is.
+impl<M> Clone for Access<M> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<M> Copy for Access<M> {}
+
 /// One row of a model's variable table: metadata plus accessors.
 pub struct Var<M: 'static> {
     pub meta: VarMeta,
     pub access: Access<M>,
 }
+
+impl<M> Clone for Var<M> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<M> Copy for Var<M> {}
 
 impl<M> Var<M> {
     pub const fn new(meta: VarMeta, access: Access<M>) -> Self {

@@ -18,6 +18,7 @@ pub struct SmaFingerPlant {
     pub current: f64,
     pub load_mass: f64,
     pub slack: f64,
+    pub tau_ext: f64,
     /// Branch mode and tautness after the last substep, for event logging.
     pub last_mode: i32,
     pub last_taut: bool,
@@ -31,6 +32,7 @@ impl Default for SmaFingerPlant {
             current: 0.0,
             load_mass: 0.0,
             slack: 0.0,
+            tau_ext: 0.0,
             last_mode: 0,
             last_taut: true,
         }
@@ -39,7 +41,9 @@ impl Default for SmaFingerPlant {
 
 impl SmaFingerPlant {
     fn mode(&self) -> Mode {
-        let u = self.plant.held(self.current, self.load_mass, self.slack);
+        let u = self
+            .plant
+            .held(self.current, self.load_mass, self.slack, self.tau_ext);
         self.plant.eval(&self.plant.x, &u).mode
     }
     fn sigma(&self) -> f64 {
@@ -93,6 +97,16 @@ pub static VARIABLES: &[Var<SmaFingerPlant>] = &[
         VarMeta::boolean(5, "taut", "true while the wire carries tension (sigma_trial > 0), false while slack").output(),
         Access::Boolean(|m| m.plant.sigma_trial(&m.plant.x) > 0.0, None),
     ),
+    Var::new(
+        VarMeta::real(6, "tau_wire", "Torque the wire applies to the joint, sigma*A*r (MODEL_SPEC 9.2)")
+            .output()
+            .units("N.m", "mN.m"),
+        real_ro!(|m| m.sigma() * m.plant.d.area * m.plant.p.r),
+    ),
+    Var::new(
+        VarMeta::real(7, "F_wire", "Force in the wire, sigma*A (MODEL_SPEC 9.2)").output().unit("N"),
+        real_ro!(|m| m.sigma() * m.plant.d.area),
+    ),
     // Inputs, held constant over each communication step.
     Var::new(
         VarMeta::real(10, "current", "Wire current command; clipped to [0, i_max] inside the plant").input(0.0).unit("A"),
@@ -111,6 +125,13 @@ pub static VARIABLES: &[Var<SmaFingerPlant>] = &[
             .units("rad", "deg")
             .range(-1.0, 1.0),
         real_rw!(slack),
+    ),
+    Var::new(
+        VarMeta::real(13, "tau_ext", "External joint torque, flexion positive (a contact: connect the object's tau_i)")
+            .input(0.0)
+            .units("N.m", "mN.m")
+            .range(-10.0, 10.0),
+        real_rw!(tau_ext),
     ),
     // Parameters (MODEL_SPEC §2), each with its provenance tag.
     Var::new(p(100, "d", "Wire diameter [paper] 0.1 mm Flexinol", 1.0e-4, "m"), real_rw!(plant.p.d)),
@@ -287,7 +308,9 @@ impl Model for SmaFingerPlant {
     fn do_step(&mut self, t: f64, h: f64, events: &mut Events) -> Result<(), &'static str> {
         let n = self.plant.substeps(h);
         let hs = h / n as f64;
-        let u = self.plant.held(self.current, self.load_mass, self.slack);
+        let u = self
+            .plant
+            .held(self.current, self.load_mass, self.slack, self.tau_ext);
         for j in 0..n {
             let e = self.plant.substep(&u, hs);
             let code = e.mode.code();

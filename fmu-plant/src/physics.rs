@@ -126,6 +126,8 @@ pub struct Held {
     pub i: f64,
     pub m_l: f64,
     pub delta_cmd: f64,
+    /// External joint torque, flexion positive (MODEL_SPEC §9.2): a contact, a user's load.
+    pub tau_ext: f64,
 }
 
 /// The intermediate quantities of one right-hand-side evaluation.
@@ -328,6 +330,7 @@ impl Plant {
             i: 0.0,
             m_l: 0.0,
             delta_cmd: self.d.delta_pre,
+            tau_ext: 0.0,
         };
         let ev = self.eval(&self.x, &held);
         self.r_ma = self.heating_memory(&self.x, ev.sigma);
@@ -435,7 +438,7 @@ impl Plant {
         let tau_w = sigma * dv.area * p.r;
         let tau_l = p.load_torque(x[1], u.m_l);
         let j = p.j0 + u.m_l * p.l_m * p.l_m;
-        let theta_dd = (tau_w - tau_l - dv.c_theta * x[2]) / j;
+        let theta_dd = (tau_w - tau_l - dv.c_theta * x[2] + u.tau_ext) / j;
         [t_dot, x[2], theta_dd, r_dot, delta_dot]
     }
 
@@ -510,12 +513,13 @@ impl Plant {
         ev
     }
 
-    /// The held inputs of §3.9 from the raw input values.
-    pub fn held(&self, current: f64, load_mass: f64, slack: f64) -> Held {
+    /// The held inputs of §3.9 (and §9.2) from the raw input values.
+    pub fn held(&self, current: f64, load_mass: f64, slack: f64, tau_ext: f64) -> Held {
         Held {
             i: clip(current, 0.0, self.p.i_max),
             m_l: load_mass,
             delta_cmd: self.d.delta_pre + slack,
+            tau_ext,
         }
     }
 }

@@ -17,6 +17,7 @@ fn call_sequences_agree_with_the_state_machine() {
             ("current", 0.0, 0.4),
             ("load_mass", 0.0, 0.15),
             ("slack", -0.3, 0.3),
+            ("tau_ext", -0.01, 0.01),
             ("theta0", 0.0, 0.1),
             ("n_sub", 2.0, 8.0),
         ],

@@ -264,10 +264,10 @@ fn substep_convergence() {
 fn branch_modes() {
     let mut m = fmi2::values::start_model::<SmaFingerPlant>();
     m.initialize().unwrap();
-    let u = m.plant.held(0.3, 0.0, 0.0);
+    let u = m.plant.held(0.3, 0.0, 0.0, 0.0);
     assert_eq!(m.plant.eval(&m.plant.x, &u).mode, Mode::Heating);
     m.plant.x[0] += 50.0;
-    let u0 = m.plant.held(0.0, 0.0, 0.0);
+    let u0 = m.plant.held(0.0, 0.0, 0.0, 0.0);
     assert_eq!(m.plant.eval(&m.plant.x, &u0).mode, Mode::Cooling);
 }
 

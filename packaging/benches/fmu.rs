@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 use std::rc::Rc;
 use std::time::Duration;
 
+use cosim::importer::{Fmu, Slave};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use packaging::importer::{Fmu, Slave};
 
 const TS: f64 = sma_physics::TS;
 

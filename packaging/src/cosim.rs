@@ -6,8 +6,8 @@
 
 use std::rc::Rc;
 
-use crate::importer::{Fmu, Slave};
 use crate::scenario::{Scenario, TS};
+use ::cosim::importer::{Fmu, Slave};
 
 /// Columns recorded at every sample k = 0 … N.
 pub struct Trace {

@@ -9,10 +9,10 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::cosim::{self, Trace};
-use crate::importer::Fmu;
 use crate::metrics::{max_abs_error, rmse, step_metrics, total_variation, window};
 use crate::plots;
 use crate::scenario::{Reference, Scenario, TS};
+use ::cosim::importer::Fmu;
 
 /// One metric for every controller of an experiment.
 pub struct Metric {

@@ -3,11 +3,11 @@
 
 pub mod cosim;
 pub mod experiments;
-pub mod importer;
 pub mod metrics;
 pub mod package;
 pub mod plots;
 pub mod scenario;
 pub mod soak;
 pub mod ssp;
+pub mod systems;
 pub mod zipping;

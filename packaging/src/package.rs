@@ -7,22 +7,22 @@ use std::process::Command;
 
 use crate::zipping::zip_entries;
 
-/// One FMU of the project: its crate, its library file and its hand-written intro.
-pub struct FmuCrate {
-    pub package: &'static str,
-    pub lib_file: &'static str,
-}
-
-pub const FMUS: &[FmuCrate] = &[
-    FmuCrate {
-        package: "fmu-plant",
-        lib_file: "libfmu_plant.so",
-    },
-    FmuCrate {
-        package: "fmu-controller",
-        lib_file: "libfmu_controller.so",
-    },
+/// Every FMU of the project, by crate: the next FMU is a model crate plus one line here.
+/// Each crate's library is `lib<crate with _>.so` and its hand-written documentation
+/// intro is `<crate>/doc/intro.html`.
+pub const FMUS: &[&str] = &[
+    "fmu-plant",
+    "fmu-controller",
+    "fmu-grasp-object",
+    "fmu-hand-command",
 ];
+
+/// The shared library cargo builds for an FMU crate.
+pub fn lib_file(package: &str) -> String {
+    let (_, ext) = cosim::importer::platform();
+    let prefix = if ext == "dll" { "" } else { "lib" };
+    format!("{prefix}{}.{ext}", package.replace('-', "_"))
+}
 
 pub fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -69,7 +69,7 @@ fn cargo_build(release: bool) -> Result<(), String> {
         cmd.arg("--release");
     }
     for f in FMUS {
-        cmd.args(["-p", f.package]);
+        cmd.args(["-p", f]);
     }
     let status = cmd.status().map_err(|e| format!("cannot run cargo: {e}"))?;
     status
@@ -78,25 +78,27 @@ fn cargo_build(release: bool) -> Result<(), String> {
         .ok_or_else(|| "cargo build of the FMU crates failed".into())
 }
 
-/// Build and package every FMU into `out`; returns the written paths.
+/// Build and package every FMU into `out`, then every system of `systems::all()`;
+/// returns the written paths.
 pub fn build_all(out: &Path) -> Result<Vec<PathBuf>, String> {
     cargo_build(true)?;
     fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let mut written = Vec::new();
-    for f in FMUS {
-        let lib = target_dir().join("release").join(f.lib_file);
+    for package in FMUS {
+        let lib = target_dir().join("release").join(lib_file(package));
         let xml = description_of(&lib)?;
         let md = model_description::parse(&xml)
-            .map_err(|e| format!("{}: modelDescription does not parse: {e}", f.package))?;
+            .map_err(|e| format!("{package}: modelDescription does not parse: {e}"))?;
         let id = md.co_simulation.model_identifier.clone();
-        let intro_path = workspace_root().join(f.package).join("doc/intro.html");
+        let intro_path = workspace_root().join(package).join("doc/intro.html");
         let intro = fs::read_to_string(&intro_path)
             .map_err(|e| format!("{}: {e}", intro_path.display()))?;
         let html = model_description::doc::html(&md, &intro);
         let so = fs::read(&lib).map_err(|e| format!("{}: {e}", lib.display()))?;
+        let (folder, ext) = cosim::importer::platform();
         let mut entries: Vec<(String, Vec<u8>)> = vec![
             ("modelDescription.xml".into(), xml.into_bytes()),
-            (format!("binaries/linux64/{id}.so"), so),
+            (format!("binaries/{folder}/{id}.{ext}"), so),
             ("documentation/index.html".into(), html.into_bytes()),
         ];
         let dest = out.join(format!("{id}.fmu"));
@@ -105,7 +107,9 @@ pub fn build_all(out: &Path) -> Result<Vec<PathBuf>, String> {
         println!("wrote {} ({})", dest.display(), md.guid);
         written.push(dest);
     }
-    let ssp = crate::ssp::write(out, &written)?;
-    written.push(ssp);
+    let fmus = written.clone();
+    for sys in crate::systems::all() {
+        written.push(crate::ssp::write(out, &sys, &fmus, sma_physics::TS)?);
+    }
     Ok(written)
 }

@@ -8,8 +8,8 @@ use std::path::Path;
 
 use sha2::{Digest, Sha256};
 
-use crate::importer::{Fmu, Slave};
 use crate::scenario::TS;
+use cosim::importer::{Fmu, Slave};
 
 pub struct SoakReport {
     pub steps: u64,

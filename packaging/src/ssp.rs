@@ -1,139 +1,190 @@
-//! dist/SmaFingerLoop.ssp: the closed loop as an SSP 1.0 system (both FMUs, the
-//! connections of MODEL_SPEC §4.9, and a parameter set with every parameter's start
-//! value and a 20 deg set point), for SSP-capable tools (FMPy, OMSimulator, libcosim, ecos).
+//! dist/<system>.ssp from a [`SystemDef`] and the packaged FMUs, written with cosim's
+//! typed SSD/SSV structs. What each tool reads from it:
+//!
+//! * every component gets a component-level parameter binding (libcosim and `smafmu
+//!   simulate` apply those) and the system gets one system-level set with the same values
+//!   under `component.variable` names (for FMPy, which applies only the `parameter_set`
+//!   passed to `simulate_ssp`: read it with `fmpy.ssp.ssd.read_ssd`);
+//! * only values that differ from the FMUs' own start values are written, and no Boolean
+//!   `false` (FMPy 0.3.32 reads that literal as true);
+//! * connectors are declared, typed, for connected variables only (libcosim needs the
+//!   types; FMPy mis-wires a declared input that has no connection), so an unconnected
+//!   input keeps the start value its binding gives it in every tool;
+//! * the OSP annotations carry the base step (5 ms) and any component step, which libcosim
+//!   reads (it crashes on a system without a base step unless given one) and the others
+//!   ignore.
 
-use std::fmt::Write as _;
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use model_description::xml::fmt_real;
+use cosim::ssp::{
+    self, Annotations, Component, Connection, Connections, Connector, Connectors,
+    DefaultExperiment, Elements, ParameterBinding, ParameterBindings, ParameterSet, Ssd,
+};
+use cosim::Literal;
 use model_description::FmiModelDescription;
 
-pub const NAME: &str = "SmaFingerLoop";
+use crate::systems::SystemDef;
 
-/// (from element, from connector, to element, to connector): the loop of §4.9. Only
-/// component-to-component connections: libcosim does not take system-level connectors.
-const CONNECTIONS: &[(&str, &str, &str, &str)] = &[
-    ("plant", "theta", "controller", "theta_meas"),
-    ("controller", "current", "plant", "current"),
-];
-
-/// The set point held by the controller's unconnected theta_ref input (20 deg, as in Exp. c).
-pub const SET_POINT_DEG: f64 = 20.0;
-
-/// Every output (for observation) and the connected inputs: an unconnected input keeps
-/// the start value the parameter set gives it (a master must not overwrite it with 0).
-fn connectors(element: &str, md: &FmiModelDescription) -> String {
-    let mut s = String::new();
-    for v in &md.model_variables.variables {
-        let connected = CONNECTIONS.iter().any(|c| c.2 == element && c.3 == v.name);
-        let kind = match v.causality.as_deref() {
-            Some("input") if connected => "input",
-            Some("output") => "output",
-            _ => continue,
-        };
-        // libcosim needs the connector type spelled out
-        let ty = if v.real.is_some() {
-            "Real"
-        } else if v.integer.is_some() {
-            "Integer"
-        } else {
-            "Boolean"
-        };
-        let _ = writeln!(
-            s,
-            "          <ssd:Connector name=\"{}\" kind=\"{kind}\"><ssc:{ty}/></ssd:Connector>",
-            v.name
-        );
-    }
-    s
+fn var_type(md: &FmiModelDescription, name: &str) -> Option<&'static str> {
+    md.model_variables
+        .variables
+        .iter()
+        .find(|v| v.name == name)
+        .map(|v| {
+            if v.real.is_some() {
+                "Real"
+            } else if v.integer.is_some() {
+                "Integer"
+            } else {
+                "Boolean"
+            }
+        })
 }
 
-/// A component's SSV parameter set: every parameter with its start value, by the FMU's
-/// own variable names (component-level binding, which libcosim and FMPy both read).
-pub fn ssv(element: &str, md: &FmiModelDescription) -> String {
-    let mut s = format!(
-        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<ssv:ParameterSet xmlns:ssv=\"http://ssp-standard.org/SSP1/SystemStructureParameterValues\" version=\"1.0\" name=\"{element}-spec-defaults\">\n  <ssv:Parameters>\n",
-    );
-    {
-        for v in &md.model_variables.variables {
-            if v.causality.as_deref() != Some("parameter") {
-                continue;
+fn check_values(sys: &SystemDef) -> Result<(), String> {
+    for p in &sys.parts {
+        for (n, v) in &p.values {
+            if *v == Literal::Boolean(false) {
+                return Err(format!(
+                    "{}: {}.{n} = false: FMPy reads the SSV literal false as true; make it the FMU's start value instead",
+                    sys.name, p.name
+                ));
             }
-            let value = if let Some(r) = &v.real {
-                format!("<ssv:Real value=\"{}\"/>", fmt_real(r.start.unwrap_or(0.0)))
-            } else if let Some(i) = &v.integer {
-                format!("<ssv:Integer value=\"{}\"/>", i.start.unwrap_or(0))
-            } else {
-                format!(
-                    "<ssv:Boolean value=\"{}\"/>",
-                    v.boolean.as_ref().and_then(|b| b.start).unwrap_or(false)
-                )
-            };
-            let _ = writeln!(
-                s,
-                "    <ssv:Parameter name=\"{}\">{value}</ssv:Parameter>",
-                v.name
-            );
         }
     }
-    if element == "controller" {
-        let _ = writeln!(
-            s,
-            "    <ssv:Parameter name=\"theta_ref\"><ssv:Real value=\"{}\"/></ssv:Parameter>",
-            fmt_real(SET_POINT_DEG.to_radians())
-        );
-    }
-    s.push_str("  </ssv:Parameters>\n</ssv:ParameterSet>\n");
-    s
+    Ok(())
 }
 
-pub fn ssd(plant: &FmiModelDescription, ctrl: &FmiModelDescription) -> String {
-    let mut s = String::new();
-    let _ = writeln!(s, "<?xml version=\"1.0\" encoding=\"UTF-8\"?>");
-    let _ = writeln!(
-        s,
-        "<ssd:SystemStructureDescription xmlns:ssc=\"http://ssp-standard.org/SSP1/SystemStructureCommon\" \
-         xmlns:ssd=\"http://ssp-standard.org/SSP1/SystemStructureDescription\" version=\"1.0\" name=\"{NAME}\">"
-    );
-    let _ = writeln!(s, "  <ssd:System name=\"{NAME}\" description=\"SMA finger plant with its ANFTSMC/ESMC controller, Jacobi loop of MODEL_SPEC 4.9\">");
-    let _ = writeln!(s, "    <ssd:Elements>");
-    for (name, md) in [("plant", plant), ("controller", ctrl)] {
-        let _ = writeln!(
-            s,
-            "      <ssd:Component name=\"{name}\" type=\"application/x-fmu-sharedlibrary\" source=\"resources/{}.fmu\">",
-            md.co_simulation.model_identifier
+/// The SSD and the SSV files (path, text) of a system.
+pub fn files(
+    sys: &SystemDef,
+    mds: &HashMap<String, FmiModelDescription>,
+    base_step: f64,
+) -> Result<(String, Vec<(String, String)>), String> {
+    check_values(sys)?;
+    let mut ssvs = Vec::new();
+    let mut elements = Vec::new();
+    let mut all_values = Vec::new();
+    for p in &sys.parts {
+        let md = mds.get(p.model).ok_or_else(|| {
+            format!(
+                "{}: component {} needs the FMU {}, which was not built",
+                sys.name, p.name, p.model
+            )
+        })?;
+        let mut connectors = Vec::new();
+        for v in &md.model_variables.variables {
+            let as_from = sys
+                .connections
+                .iter()
+                .any(|c| c.0 == p.name && c.1 == v.name);
+            let as_to = sys
+                .connections
+                .iter()
+                .any(|c| c.2 == p.name && c.3 == v.name);
+            if !(as_from || as_to) {
+                continue;
+            }
+            let kind = if as_to { "input" } else { "output" };
+            connectors.push(Connector::typed(
+                &v.name,
+                kind,
+                var_type(md, &v.name).unwrap(),
+            ));
+        }
+        for c in &sys.connections {
+            for (comp, var) in [(&c.0, &c.1), (&c.2, &c.3)] {
+                if comp == &p.name && var_type(md, var).is_none() {
+                    return Err(format!("{}: {} has no variable {var}", sys.name, p.model));
+                }
+            }
+        }
+        let parameter_bindings = (!p.values.is_empty()).then(|| {
+            let file = format!("resources/{}.ssv", p.name);
+            ssvs.push((file.clone(), ParameterSet::new(&p.name, &p.values).to_xml()));
+            ParameterBindings {
+                bindings: vec![ParameterBinding {
+                    source: Some(file),
+                    prefix: None,
+                    values: None,
+                }],
+            }
+        });
+        all_values.extend(
+            p.values
+                .iter()
+                .map(|(n, v)| (format!("{}.{n}", p.name), v.clone())),
         );
-        let _ = writeln!(
-            s,
-            "        <ssd:Connectors>\n{}        </ssd:Connectors>",
-            connectors(name, md)
-        );
-        let _ = writeln!(
-            s,
-            "        <ssd:ParameterBindings>\n          <ssd:ParameterBinding source=\"resources/{name}.ssv\"/>\n        </ssd:ParameterBindings>"
-        );
-        let _ = writeln!(s, "      </ssd:Component>");
+        elements.push(Component {
+            name: p.name.clone(),
+            kind: Some("application/x-fmu-sharedlibrary".into()),
+            source: format!("resources/{}.fmu", md.co_simulation.model_identifier),
+            description: None,
+            connectors: Some(Connectors { connectors }),
+            parameter_bindings,
+            annotations: p.step.map(Annotations::osp_step_hint),
+        });
     }
-    let _ = writeln!(s, "    </ssd:Elements>\n    <ssd:Connections>");
-    for (a, ac, b, bc) in CONNECTIONS {
-        let _ = writeln!(
-            s,
-            "      <ssd:Connection startElement=\"{a}\" startConnector=\"{ac}\" endElement=\"{b}\" endConnector=\"{bc}\"/>"
-        );
-    }
-    let _ = writeln!(s, "    </ssd:Connections>\n  </ssd:System>");
-    let _ = writeln!(
-        s,
-        "  <ssd:DefaultExperiment startTime=\"0\" stopTime=\"60\"/>"
-    );
-    let _ = writeln!(s, "</ssd:SystemStructureDescription>");
-    s
+    let system_file = format!("resources/{}.ssv", sys.name);
+    ssvs.push((
+        system_file.clone(),
+        ParameterSet::new(sys.name, &all_values).to_xml(),
+    ));
+    let ssd = Ssd {
+        xmlns_ssc: Some(ssp::NS_SSC.into()),
+        xmlns_ssd: Some(ssp::NS_SSD.into()),
+        xmlns_ssv: None,
+        xmlns_osp: Some(ssp::NS_OSP.into()),
+        version: "1.0".into(),
+        name: sys.name.into(),
+        system: ssp::System {
+            name: sys.name.into(),
+            description: Some(sys.description.into()),
+            connectors: None,
+            parameter_bindings: Some(ParameterBindings {
+                bindings: vec![ParameterBinding {
+                    source: Some(system_file),
+                    prefix: None,
+                    values: None,
+                }],
+            }),
+            elements: Some(Elements {
+                components: elements,
+                systems: vec![],
+            }),
+            connections: Some(Connections {
+                connections: sys
+                    .connections
+                    .iter()
+                    .map(|c| Connection {
+                        start_element: Some(c.0.clone()),
+                        start_connector: c.1.clone(),
+                        end_element: Some(c.2.clone()),
+                        end_connector: c.3.clone(),
+                    })
+                    .collect(),
+            }),
+            annotations: None,
+        },
+        default_experiment: Some(DefaultExperiment {
+            start_time: Some(0.0),
+            stop_time: Some(sys.stop_time),
+            annotations: Some(Annotations::osp_base_step(base_step)),
+        }),
+    };
+    Ok((ssd.to_xml(), ssvs))
 }
 
-/// Write dist/SmaFingerLoop.ssp from the two packaged FMUs.
-pub fn write(dist: &Path, fmus: &[PathBuf]) -> Result<PathBuf, String> {
-    let mut mds = Vec::new();
-    let mut entries: Vec<(String, Vec<u8>)> = Vec::new();
+/// Write dist/<name>.ssp for `sys`, with copies of the FMUs it uses.
+pub fn write(
+    dist: &Path,
+    sys: &SystemDef,
+    fmus: &[PathBuf],
+    base_step: f64,
+) -> Result<PathBuf, String> {
+    let mut mds = HashMap::new();
+    let mut bytes_of = HashMap::new();
     for f in fmus {
         let bytes = std::fs::read(f).map_err(|e| format!("{}: {e}", f.display()))?;
         let mut z =
@@ -147,30 +198,21 @@ pub fn write(dist: &Path, fmus: &[PathBuf]) -> Result<PathBuf, String> {
         )
         .map_err(|e| e.to_string())?;
         let md = model_description::parse(&xml).map_err(|e| e.to_string())?;
-        entries.push((
-            format!("resources/{}.fmu", md.co_simulation.model_identifier),
-            bytes,
-        ));
-        mds.push(md);
+        bytes_of.insert(md.co_simulation.model_identifier.clone(), bytes);
+        mds.insert(md.model_name.clone(), md);
     }
-    let plant = mds
-        .iter()
-        .find(|m| m.model_name == "SmaFingerPlant")
-        .ok_or("no plant FMU")?;
-    let ctrl = mds
-        .iter()
-        .find(|m| m.model_name == "AnftsmcController")
-        .ok_or("no controller FMU")?;
-    entries.push(("SystemStructure.ssd".into(), ssd(plant, ctrl).into_bytes()));
-    entries.push((
-        "resources/plant.ssv".into(),
-        ssv("plant", plant).into_bytes(),
-    ));
-    entries.push((
-        "resources/controller.ssv".into(),
-        ssv("controller", ctrl).into_bytes(),
-    ));
-    let dest = dist.join(format!("{NAME}.ssp"));
+    let (ssd, ssvs) = files(sys, &mds, base_step)?;
+    let mut entries: Vec<(String, Vec<u8>)> =
+        vec![("SystemStructure.ssd".into(), ssd.into_bytes())];
+    let mut used: Vec<&str> = sys.parts.iter().map(|p| p.model).collect();
+    used.sort();
+    used.dedup();
+    for m in used {
+        let id = &mds[m].co_simulation.model_identifier;
+        entries.push((format!("resources/{id}.fmu"), bytes_of[id].clone()));
+    }
+    entries.extend(ssvs.into_iter().map(|(n, t)| (n, t.into_bytes())));
+    let dest = dist.join(format!("{}.ssp", sys.name));
     let zipped = crate::zipping::zip_entries(&mut entries)?;
     std::fs::write(&dest, zipped).map_err(|e| format!("{}: {e}", dest.display()))?;
     println!("wrote {}", dest.display());

@@ -1,12 +1,14 @@
 //! A small FMI 2.0 Co-Simulation importer: unzip a .fmu, read its modelDescription,
 //! load its shared library, and call the C API the way an FMI tool does. Variables are
-//! found by name in the modelDescription, never by hard-coded value reference.
+//! found by name in the modelDescription, never by hard-coded value reference; every
+//! instance records what it logs, so a failure can be reported with the FMU's reason.
 //!
 //! Why not the `fmi` crate: its FMI 2 import pulls generated bindings, a schema crate
 //! and URL handling for what is here about fifteen function pointers; and an importer
 //! that shares nothing with our export side but the C type definitions is a better
 //! check of the exported ABI.
 
+use std::cell::RefCell;
 use std::collections::HashMap;
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::io::Read;
@@ -71,37 +73,66 @@ pub struct Fmu {
     _lib: libloading::Library,
 }
 
-/// Messages from the FMU go to stderr (errors) and nowhere else.
+/// What one instance logged: (status, category, message), the newest last, at most
+/// `MessageLog::KEEP` of them (older ones are counted, not kept).
+#[derive(Default, Debug)]
+pub struct MessageLog {
+    pub entries: Vec<(c_int, String, String)>,
+    pub dropped: usize,
+}
+
+impl MessageLog {
+    pub const KEEP: usize = 64;
+
+    fn push(&mut self, status: c_int, category: String, message: String) {
+        if self.entries.len() == Self::KEEP {
+            self.entries.remove(0);
+            self.dropped += 1;
+        }
+        self.entries.push((status, category, message));
+    }
+
+    /// The newest message with at least `status` (2 = discard, 3 = error).
+    pub fn last_at_least(&self, status: c_int) -> Option<&str> {
+        self.entries
+            .iter()
+            .rev()
+            .find(|e| e.0 >= status)
+            .map(|e| e.2.as_str())
+    }
+}
+
+/// The logger every instance gets: it records into the instance's MessageLog.
 ///
-/// The FMI logger is C-variadic; Rust cannot define one, but our fixed five
-/// arguments are passed identically on the platforms we target (the FMUs here send no
-/// variadic arguments: their messages are pre-formatted with `%` escaped).
+/// The FMI logger is C-variadic; Rust cannot define one, but our fixed five arguments
+/// are passed identically on the platforms we target, and the FMUs of this project send
+/// no variadic arguments (their messages are pre-formatted with `%` escaped). For other
+/// FMUs the message is recorded as the format string it is.
 unsafe extern "C" fn logger(
-    _env: *mut c_void,
-    name: *const c_char,
+    env: *mut c_void,
+    _name: *const c_char,
     status: c_int,
     category: *const c_char,
     message: *const c_char,
 ) {
     let s = |p: *const c_char| {
         if p.is_null() {
-            "".into()
+            String::new()
         } else {
-            CStr::from_ptr(p).to_string_lossy()
+            CStr::from_ptr(p).to_string_lossy().replace("%%", "%")
         }
     };
-    if status >= 2 {
-        eprintln!(
-            "[{}] {} {}: {}",
-            status,
-            s(name),
-            s(category),
-            s(message).replace("%%", "%")
-        );
+    if env.is_null() {
+        return;
+    }
+    // SAFETY: env is the Slave's boxed RefCell, alive as long as the instance.
+    let log = &*(env as *const RefCell<MessageLog>);
+    if let Ok(mut l) = log.try_borrow_mut() {
+        l.push(status, s(category), s(message));
     }
 }
 
-fn callbacks() -> CallbackFunctions {
+fn callbacks(env: *mut c_void) -> CallbackFunctions {
     // SAFETY: see `logger`: same fixed arguments, no variadic part is read.
     let l: LoggerFn = unsafe { std::mem::transmute::<*const (), LoggerFn>(logger as *const ()) };
     CallbackFunctions {
@@ -109,7 +140,18 @@ fn callbacks() -> CallbackFunctions {
         allocate_memory: None,
         free_memory: None,
         step_finished: None,
-        component_environment: std::ptr::null_mut(),
+        component_environment: env,
+    }
+}
+
+/// The binaries folder and library suffix of this platform (FMI 2.0 §2.1).
+pub fn platform() -> (&'static str, &'static str) {
+    if cfg!(target_os = "windows") {
+        ("win64", "dll")
+    } else if cfg!(target_os = "macos") {
+        ("darwin64", "dylib")
+    } else {
+        ("linux64", "so")
     }
 }
 
@@ -158,7 +200,17 @@ impl Fmu {
             vars.insert(v.name.clone(), r);
         }
         let id = &md.co_simulation.model_identifier;
-        let so = dir.join("binaries/linux64").join(format!("{id}.so"));
+        let (folder, ext) = platform();
+        let so = dir
+            .join("binaries")
+            .join(folder)
+            .join(format!("{id}.{ext}"));
+        if !so.exists() {
+            return Err(format!(
+                "{}: no binary for this platform (binaries/{folder}/{id}.{ext})",
+                fmu.display()
+            ));
+        }
         // SAFETY: loading an FMU's library is what an importer does; its symbols are
         // the FMI 2.0 functions with the standard signatures.
         unsafe {
@@ -226,26 +278,30 @@ impl Fmu {
 /// One FMU instance.
 pub struct Slave {
     pub fmu: Rc<Fmu>,
+    pub name: String,
     c: Component,
     _callbacks: Box<CallbackFunctions>,
+    log: Box<RefCell<MessageLog>>,
 }
 
-/// fmi2OK and fmi2Warning pass; `what` is only formatted on failure.
-fn check_with(status: c_int, what: impl FnOnce() -> String) -> Result<(), String> {
-    if status <= 1 {
-        Ok(())
-    } else {
-        Err(format!("{} returned status {status}", what()))
+pub fn status_name(status: c_int) -> &'static str {
+    match status {
+        0 => "fmi2OK",
+        1 => "fmi2Warning",
+        2 => "fmi2Discard",
+        3 => "fmi2Error",
+        4 => "fmi2Fatal",
+        5 => "fmi2Pending",
+        _ => "an unknown status",
     }
-}
-
-fn check(what: &str, status: c_int) -> Result<(), String> {
-    check_with(status, || what.to_owned())
 }
 
 impl Slave {
     pub fn new(fmu: &Rc<Fmu>, name: &str) -> Result<Slave, String> {
-        let cb = Box::new(callbacks());
+        let log = Box::new(RefCell::new(MessageLog::default()));
+        let cb = Box::new(callbacks(
+            &*log as *const RefCell<MessageLog> as *mut c_void,
+        ));
         let cname = CString::new(name).map_err(|e| e.to_string())?;
         let guid = CString::new(fmu.guid()).map_err(|e| e.to_string())?;
         let uri = CString::new(format!("file://{}/resources", fmu.dir.display()))
@@ -263,35 +319,77 @@ impl Slave {
             )
         };
         if c.is_null() {
-            return Err(format!("fmi2Instantiate of {} failed", fmu.md.model_name));
+            let why = log.borrow().last_at_least(2).unwrap_or("").to_owned();
+            return Err(format!(
+                "{name}: fmi2Instantiate of {} failed {why}",
+                fmu.md.model_name
+            ));
         }
         Ok(Slave {
             fmu: fmu.clone(),
+            name: name.to_owned(),
             c,
             _callbacks: cb,
+            log,
         })
     }
 
+    /// What this instance logged so far.
+    pub fn messages(&self) -> std::cell::Ref<'_, MessageLog> {
+        self.log.borrow()
+    }
+
+    /// Take the recorded warnings (status 1), oldest first.
+    pub fn take_warnings(&self) -> Vec<String> {
+        let mut l = self.log.borrow_mut();
+        let (w, rest): (Vec<_>, Vec<_>) = l.entries.drain(..).partition(|e| e.0 == 1);
+        l.entries = rest;
+        w.into_iter().map(|e| e.2).collect()
+    }
+
+    /// fmi2OK and fmi2Warning pass; a failure names the instance, the call and the FMU's
+    /// own last message. `what` is only formatted on failure.
+    fn check_with(&self, status: c_int, what: impl FnOnce() -> String) -> Result<(), String> {
+        if status <= 1 {
+            return Ok(());
+        }
+        let why = self
+            .log
+            .borrow()
+            .last_at_least(2)
+            .map(|m| format!(": {m}"))
+            .unwrap_or_default();
+        Err(format!(
+            "{}: {} returned {}{why}",
+            self.name,
+            what(),
+            status_name(status)
+        ))
+    }
+
+    fn check(&self, what: &str, status: c_int) -> Result<(), String> {
+        self.check_with(status, || what.to_owned())
+    }
+
     pub fn setup(&mut self, start: f64) -> Result<(), String> {
-        check("fmi2SetupExperiment", unsafe {
-            (self.fmu.api.setup)(self.c, 0, 0.0, start, 0, 0.0)
-        })
+        let st = unsafe { (self.fmu.api.setup)(self.c, 0, 0.0, start, 0, 0.0) };
+        self.check("fmi2SetupExperiment", st)
     }
     pub fn enter_init(&mut self) -> Result<(), String> {
-        check("fmi2EnterInitializationMode", unsafe {
-            (self.fmu.api.enter_init)(self.c)
-        })
+        let st = unsafe { (self.fmu.api.enter_init)(self.c) };
+        self.check("fmi2EnterInitializationMode", st)
     }
     pub fn exit_init(&mut self) -> Result<(), String> {
-        check("fmi2ExitInitializationMode", unsafe {
-            (self.fmu.api.exit_init)(self.c)
-        })
+        let st = unsafe { (self.fmu.api.exit_init)(self.c) };
+        self.check("fmi2ExitInitializationMode", st)
     }
     pub fn terminate(&mut self) -> Result<(), String> {
-        check("fmi2Terminate", unsafe { (self.fmu.api.terminate)(self.c) })
+        let st = unsafe { (self.fmu.api.terminate)(self.c) };
+        self.check("fmi2Terminate", st)
     }
     pub fn reset(&mut self) -> Result<(), String> {
-        check("fmi2Reset", unsafe { (self.fmu.api.reset)(self.c) })
+        let st = unsafe { (self.fmu.api.reset)(self.c) };
+        self.check("fmi2Reset", st)
     }
 
     /// Set a parameter or input by name; integers and booleans take the rounded value.
@@ -308,9 +406,7 @@ impl Slave {
                 }
             }
         };
-        check_with(st, || {
-            format!("setting {}.{name} = {value}", self.fmu.md.model_name)
-        })
+        self.check_with(st, || format!("setting {name} = {value}"))
     }
 
     pub fn get(&self, name: &str) -> Result<f64, String> {
@@ -332,49 +428,72 @@ impl Slave {
                 }
             }
         };
-        if st > 1 {
-            return Err(format!(
-                "getting {}.{name} returned status {st}",
-                self.fmu.md.model_name
-            ));
-        }
+        self.check_with(st, || format!("getting {name}"))?;
         Ok(out)
     }
 
     /// Hot-path access by value reference (resolved once by name with `Fmu::real`).
     #[inline]
     pub fn set_reals(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), String> {
-        check("fmi2SetReal", unsafe {
-            (self.fmu.api.set_real)(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr())
-        })
+        debug_assert_eq!(vrs.len(), values.len());
+        let st =
+            unsafe { (self.fmu.api.set_real)(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        self.check("fmi2SetReal", st)
     }
     #[inline]
     pub fn get_reals(&self, vrs: &[u32], out: &mut [f64]) -> Result<(), String> {
-        check("fmi2GetReal", unsafe {
-            (self.fmu.api.get_real)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
-        })
+        debug_assert_eq!(vrs.len(), out.len());
+        let st =
+            unsafe { (self.fmu.api.get_real)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        self.check("fmi2GetReal", st)
+    }
+    #[inline]
+    pub fn set_integers(&mut self, vrs: &[u32], values: &[c_int]) -> Result<(), String> {
+        let st =
+            unsafe { (self.fmu.api.set_integer)(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        self.check("fmi2SetInteger", st)
+    }
+    #[inline]
+    pub fn get_integers(&self, vrs: &[u32], out: &mut [c_int]) -> Result<(), String> {
+        let st = unsafe {
+            (self.fmu.api.get_integer)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
+        };
+        self.check("fmi2GetInteger", st)
+    }
+    /// Booleans as fmi2Boolean (0 or 1).
+    #[inline]
+    pub fn set_booleans(&mut self, vrs: &[u32], values: &[c_int]) -> Result<(), String> {
+        let st =
+            unsafe { (self.fmu.api.set_boolean)(self.c, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
+        self.check("fmi2SetBoolean", st)
+    }
+    #[inline]
+    pub fn get_booleans(&self, vrs: &[u32], out: &mut [c_int]) -> Result<(), String> {
+        let st = unsafe {
+            (self.fmu.api.get_boolean)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
+        };
+        self.check("fmi2GetBoolean", st)
     }
     /// fmi2LastSuccessfulTime.
     pub fn last_successful_time(&self) -> Result<f64, String> {
         let mut t = 0.0;
-        check("fmi2GetRealStatus", unsafe {
-            (self.fmu.api.get_real_status)(self.c, 2, &mut t)
-        })?;
+        let st = unsafe { (self.fmu.api.get_real_status)(self.c, 2, &mut t) };
+        self.check("fmi2GetRealStatus", st)?;
         Ok(t)
     }
     #[inline]
     pub fn get_bool(&self, vr: u32) -> Result<bool, String> {
         let mut v: c_int = 0;
-        check("fmi2GetBoolean", unsafe {
-            (self.fmu.api.get_boolean)(self.c, &vr, 1, &mut v)
-        })?;
+        let st = unsafe { (self.fmu.api.get_boolean)(self.c, &vr, 1, &mut v) };
+        self.check("fmi2GetBoolean", st)?;
         Ok(v != 0)
     }
+    /// fmi2DoStep; Ok(true) when the FMU answered fmi2Warning.
     #[inline]
-    pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), String> {
-        check("fmi2DoStep", unsafe {
-            (self.fmu.api.do_step)(self.c, t, h, 1)
-        })
+    pub fn do_step(&mut self, t: f64, h: f64) -> Result<bool, String> {
+        let st = unsafe { (self.fmu.api.do_step)(self.c, t, h, 1) };
+        self.check_with(st, || format!("fmi2DoStep(t = {t}, h = {h})"))?;
+        Ok(st == 1)
     }
 }
 

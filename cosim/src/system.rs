@@ -1,0 +1,297 @@
+//! A system of FMUs read from an SSP file: its components, connections, parameter
+//! bindings and default experiment, with every problem reported by the element it is in.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use crate::ssp::{Literal, ParameterBinding, ParameterSet, Ssd};
+
+/// One component: an FMU instance of the system.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ComponentDef {
+    pub name: String,
+    /// The .fmu file, as found in the system's directory.
+    pub fmu: PathBuf,
+    /// The source as written in the SSD (for messages).
+    pub source: String,
+    /// An OSP StepSizeHint: the component's own communication step.
+    pub step_hint: Option<f64>,
+    /// Connectors declared in the SSD: (name, kind, type).
+    pub connectors: Vec<(String, String, Option<&'static str>)>,
+}
+
+/// An output of one component wired to an input of another.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ConnectionDef {
+    pub from: (String, String),
+    pub to: (String, String),
+}
+
+/// A parameter (or input start value) from a parameter binding.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Binding {
+    pub component: String,
+    pub variable: String,
+    pub value: Literal,
+    /// Where it came from, for messages.
+    pub origin: String,
+}
+
+#[derive(Debug)]
+pub struct System {
+    pub name: String,
+    /// The directory the SSD's relative paths are resolved against.
+    pub root: PathBuf,
+    pub components: Vec<ComponentDef>,
+    pub connections: Vec<ConnectionDef>,
+    pub bindings: Vec<Binding>,
+    pub start_time: f64,
+    pub stop_time: Option<f64>,
+    /// The OSP FixedStepAlgorithm base step, if the SSD gives one.
+    pub base_step: Option<f64>,
+    _tmp: Option<TempDir>,
+}
+
+/// A directory removed when dropped.
+#[derive(Debug)]
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    pub fn new(what: &str) -> Result<TempDir, String> {
+        static N: AtomicUsize = AtomicUsize::new(0);
+        let p = std::env::temp_dir().join(format!(
+            "smafmu-{what}-{}-{}",
+            std::process::id(),
+            N.fetch_add(1, Ordering::Relaxed)
+        ));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).map_err(|e| format!("{}: {e}", p.display()))?;
+        Ok(TempDir(p))
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn unzip_all(archive: &Path, into: &Path) -> Result<(), String> {
+    let f = std::fs::File::open(archive).map_err(|e| format!("{}: {e}", archive.display()))?;
+    let mut z = zip::ZipArchive::new(f)
+        .map_err(|e| format!("{}: not a zip archive: {e}", archive.display()))?;
+    for i in 0..z.len() {
+        let mut e = z.by_index(i).map_err(|e| e.to_string())?;
+        let Some(rel) = e.enclosed_name() else {
+            continue;
+        };
+        let dest = into.join(rel);
+        if e.is_dir() {
+            std::fs::create_dir_all(&dest).map_err(|e| e.to_string())?;
+            continue;
+        }
+        if let Some(p) = dest.parent() {
+            std::fs::create_dir_all(p).map_err(|e| e.to_string())?;
+        }
+        let mut buf = Vec::new();
+        e.read_to_end(&mut buf).map_err(|e| e.to_string())?;
+        std::fs::write(&dest, buf).map_err(|e| format!("{}: {e}", dest.display()))?;
+    }
+    Ok(())
+}
+
+fn bindings_of(
+    pb: &ParameterBinding,
+    root: &Path,
+    where_: &str,
+    component: Option<&str>,
+    out: &mut Vec<Binding>,
+) -> Result<(), String> {
+    let (set, origin) = match (&pb.source, &pb.values) {
+        (_, Some(v)) => (v.set.clone(), format!("{where_}: inline parameter values")),
+        (Some(src), None) => {
+            let path = root.join(src.trim_start_matches("./"));
+            let text = std::fs::read_to_string(&path).map_err(|e| {
+                format!("{where_}: parameter binding source \"{src}\" cannot be read ({e})")
+            })?;
+            (ParameterSet::parse(&text, src)?, src.clone())
+        }
+        (None, None) => {
+            return Err(format!(
+                "{where_}: a parameter binding needs a source or inline parameter values"
+            ))
+        }
+    };
+    for p in &set.parameters.parameters {
+        let Some(value) = p.literal() else {
+            return Err(format!(
+                "{origin}: parameter \"{}\" has no value element",
+                p.name
+            ));
+        };
+        let name = match &pb.prefix {
+            Some(pre) => p
+                .name
+                .strip_prefix(pre.as_str())
+                .unwrap_or(&p.name)
+                .to_owned(),
+            None => p.name.clone(),
+        };
+        let (comp, var) = match component {
+            Some(c) => (c.to_owned(), name),
+            None => match name.split_once('.') {
+                Some((c, v)) => (c.to_owned(), v.to_owned()),
+                None => {
+                    return Err(format!(
+                    "{origin}: system-level parameter \"{name}\" must be named component.variable"
+                ))
+                }
+            },
+        };
+        out.push(Binding {
+            component: comp,
+            variable: var,
+            value,
+            origin: origin.clone(),
+        });
+    }
+    Ok(())
+}
+
+impl System {
+    /// Read an .ssp archive, a directory holding SystemStructure.ssd, or an .ssd file.
+    pub fn load(path: &Path) -> Result<System, String> {
+        let (root, ssd_path, tmp) = if path.is_dir() {
+            (path.to_path_buf(), path.join("SystemStructure.ssd"), None)
+        } else if path.extension().is_some_and(|e| e == "ssd") {
+            let root = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+            (root, path.to_path_buf(), None)
+        } else {
+            if !path.exists() {
+                return Err(format!("{}: no such system file", path.display()));
+            }
+            let tmp = TempDir::new("ssp")?;
+            unzip_all(path, &tmp.0)?;
+            (tmp.0.clone(), tmp.0.join("SystemStructure.ssd"), Some(tmp))
+        };
+        let text = std::fs::read_to_string(&ssd_path).map_err(|e| {
+            format!(
+                "{}: no SystemStructure.ssd in the system ({e})",
+                path.display()
+            )
+        })?;
+        let ssd = Ssd::parse(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut sys =
+            Self::from_ssd(&ssd, &root).map_err(|e| format!("{}: {e}", path.display()))?;
+        sys._tmp = tmp;
+        Ok(sys)
+    }
+
+    pub fn from_ssd(ssd: &Ssd, root: &Path) -> Result<System, String> {
+        let s = &ssd.system;
+        let elements = s.elements.clone().unwrap_or_default();
+        if let Some(n) = elements.systems.first() {
+            return Err(format!(
+                "ssd:System \"{}\" contains the nested system \"{}\": this master runs flat systems; put its \
+                 components at the top level",
+                s.name, n.name
+            ));
+        }
+        let mut components = Vec::new();
+        let mut bindings = Vec::new();
+        for c in &elements.components {
+            if components.iter().any(|x: &ComponentDef| x.name == c.name) {
+                return Err(format!("ssd:Component \"{}\" is defined twice", c.name));
+            }
+            if let Some(t) = &c.kind {
+                if t != "application/x-fmu-sharedlibrary" {
+                    return Err(format!(
+                        "ssd:Component \"{}\" has type \"{t}\": only FMUs (application/x-fmu-sharedlibrary) run here",
+                        c.name
+                    ));
+                }
+            }
+            let fmu = root.join(c.source.trim_start_matches("./"));
+            if !fmu.is_file() {
+                return Err(format!(
+                    "ssd:Component \"{}\": its FMU \"{}\" is not in the system",
+                    c.name, c.source
+                ));
+            }
+            let where_ = format!("ssd:Component \"{}\"", c.name);
+            for pb in c.parameter_bindings.iter().flat_map(|p| &p.bindings) {
+                bindings_of(pb, root, &where_, Some(&c.name), &mut bindings)?;
+            }
+            components.push(ComponentDef {
+                name: c.name.clone(),
+                fmu,
+                source: c.source.clone(),
+                step_hint: c.annotations.as_ref().and_then(|a| a.step_hint()),
+                connectors: c
+                    .connectors
+                    .iter()
+                    .flat_map(|x| &x.connectors)
+                    .map(|x| (x.name.clone(), x.kind.clone(), x.ty()))
+                    .collect(),
+            });
+        }
+        for pb in s.parameter_bindings.iter().flat_map(|p| &p.bindings) {
+            bindings_of(
+                pb,
+                root,
+                &format!("ssd:System \"{}\"", s.name),
+                None,
+                &mut bindings,
+            )?;
+        }
+        let mut connections = Vec::new();
+        for c in s.connections.iter().flat_map(|c| &c.connections) {
+            let what = format!(
+                "ssd:Connection {}.{} -> {}.{}",
+                c.start_element.as_deref().unwrap_or("<system>"),
+                c.start_connector,
+                c.end_element.as_deref().unwrap_or("<system>"),
+                c.end_connector
+            );
+            let (Some(a), Some(b)) = (&c.start_element, &c.end_element) else {
+                return Err(format!(
+                    "{what}: connections to the system's own connectors are not supported; connect components directly"
+                ));
+            };
+            for e in [a, b] {
+                if !components.iter().any(|x| &x.name == e) {
+                    return Err(format!("{what}: there is no component \"{e}\""));
+                }
+            }
+            connections.push(ConnectionDef {
+                from: (a.clone(), c.start_connector.clone()),
+                to: (b.clone(), c.end_connector.clone()),
+            });
+        }
+        for b in &bindings {
+            if !components.iter().any(|x| x.name == b.component) {
+                return Err(format!(
+                    "{}: parameter \"{}.{}\" names no component of the system",
+                    b.origin, b.component, b.variable
+                ));
+            }
+        }
+        let de = ssd.default_experiment.as_ref();
+        let base_step = de
+            .and_then(|d| d.annotations.as_ref())
+            .and_then(|a| a.base_step())
+            .or_else(|| s.annotations.as_ref().and_then(|a| a.base_step()));
+        Ok(System {
+            name: s.name.clone(),
+            root: root.to_path_buf(),
+            components,
+            connections,
+            bindings,
+            start_time: de.and_then(|d| d.start_time).unwrap_or(0.0),
+            stop_time: de.and_then(|d| d.stop_time),
+            base_step,
+            _tmp: None,
+        })
+    }
+}

@@ -1,0 +1,31 @@
+//! Random FMI call sequences through the exported C functions, checked against the
+//! FMI 2.0 Co-Simulation state machine (fmi2_testkit::fuzz).
+
+use fmi2::Model;
+use fmu_grasp_object::GraspObject;
+
+#[test]
+fn call_sequences_agree_with_the_state_machine() {
+    let target = fmi2_testkit::fuzz::Target {
+        name: "GraspObject",
+        test_name: "call_sequences_agree_with_the_state_machine",
+        api: fmi2_testkit::api!(fmu_grasp_object),
+        vars: fmi2_testkit::metas(GraspObject::variables()),
+        good_steps: vec![0.005, 0.01, 0.001, 0.05],
+        bad_steps: vec![],
+        tame: vec![("object", 0.0, 3.0)]
+            .into_iter()
+            .chain((1..=5).flat_map(|i| {
+                let t: &'static str = Box::leak(format!("theta_{i}").into_boxed_str());
+                let w: &'static str = Box::leak(format!("omega_{i}").into_boxed_str());
+                [(t, -0.5, 1.0), (w, -5.0, 5.0)]
+            }))
+            .collect(),
+    };
+    fmi2_testkit::fuzz::fuzz_test(target, concat!(env!("CARGO_MANIFEST_DIR"), "/../target"));
+}
+
+#[test]
+fn the_variable_table_keeps_its_rules() {
+    fmi2_testkit::table::check::<GraspObject>();
+}

@@ -2,8 +2,10 @@
 //! tests and the Python package: an FMI 2.0 importer, SSP systems (serde + quick-xml),
 //! a Jacobi multi-rate master with stimuli and recording, and the metrics of runs.
 
+pub mod evaluate;
 pub mod importer;
 pub mod master;
+pub mod metrics;
 pub mod results;
 pub mod ssp;
 pub mod stimulus;

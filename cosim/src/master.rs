@@ -33,6 +33,8 @@ pub struct RunSpec {
     pub record: Vec<String>,
     /// Per-component communication steps (patterns), overriding the system's hints.
     pub component_steps: Vec<(String, f64)>,
+    /// Where the FMUs are unpacked (default: the system's temporary directory).
+    pub work: Option<PathBuf>,
 }
 
 /// A value given to parameters or inputs before initialization.
@@ -78,6 +80,7 @@ struct VarInfo {
     causality: String,
     variability: String,
     unit: Option<String>,
+    display: Option<String>,
 }
 
 type Vars = Rc<HashMap<String, VarInfo>>;
@@ -104,6 +107,7 @@ fn vars_of(fmu: &Fmu) -> HashMap<String, VarInfo> {
                     causality: v.causality.clone().unwrap_or_else(|| "local".into()),
                     variability: v.variability.clone().unwrap_or_else(|| "continuous".into()),
                     unit: v.real.as_ref().and_then(|r| r.unit.clone()),
+                    display: v.real.as_ref().and_then(|r| r.display_unit.clone()),
                 },
             )
         })
@@ -238,7 +242,7 @@ fn set_literal(
 
 /// Run `spec` on `system` and return what was recorded.
 pub fn simulate(system: &System, spec: &RunSpec) -> Result<Results, String> {
-    let work = TempDir::new("fmus")?;
+    let work = TempDir::new_in(spec.work.as_deref(), "fmus")?;
     // one loaded library per FMU file
     let mut fmus: HashMap<PathBuf, (Rc<Fmu>, Vars)> = HashMap::new();
     let mut comps: Vec<Comp> = Vec::new();
@@ -531,6 +535,7 @@ pub fn simulate(system: &System, spec: &RunSpec) -> Result<Results, String> {
 
     // Recording.
     let mut names = vec!["time".to_string()];
+    let mut units = vec![(Some("s".to_string()), None)];
     let patterns: Vec<String> = if spec.record.is_empty() {
         let mut v = Vec::new();
         for (i, c) in system.components.iter().enumerate() {
@@ -554,6 +559,7 @@ pub fn simulate(system: &System, spec: &RunSpec) -> Result<Results, String> {
             let (ci, _, v) = lookup(&comps, &full, "record")?;
             let col = names.len();
             names.push(full);
+            units.push((v.unit.clone(), v.display.clone()));
             match v.ty {
                 Ty::Real => {
                     comps[ci].rec_r.0.push(v.vr);
@@ -809,6 +815,7 @@ pub fn simulate(system: &System, spec: &RunSpec) -> Result<Results, String> {
     Ok(Results {
         names,
         cols,
+        units,
         warnings,
         components,
         base_step: base,

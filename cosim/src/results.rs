@@ -7,6 +7,8 @@ pub struct Results {
     /// `time`, then `component.variable` for every recorded variable.
     pub names: Vec<String>,
     pub cols: Vec<Vec<f64>>,
+    /// Per column: the FMU unit and display unit of the variable (time: "s").
+    pub units: Vec<(Option<String>, Option<String>)>,
     /// Warnings the FMUs reported (fmi2Warning), with the time and the component.
     pub warnings: Vec<String>,
     /// The model name and GUID of each component's FMU: what exactly ran.

@@ -58,9 +58,13 @@ pub struct System {
 pub struct TempDir(pub PathBuf);
 
 impl TempDir {
-    pub fn new(what: &str) -> Result<TempDir, String> {
+    /// A new directory below `parent` (the system's temporary directory when None).
+    pub fn new_in(parent: Option<&Path>, what: &str) -> Result<TempDir, String> {
         static N: AtomicUsize = AtomicUsize::new(0);
-        let p = std::env::temp_dir().join(format!(
+        let base = parent
+            .map(Path::to_path_buf)
+            .unwrap_or_else(std::env::temp_dir);
+        let p = base.join(format!(
             "smafmu-{what}-{}-{}",
             std::process::id(),
             N.fetch_add(1, Ordering::Relaxed)
@@ -159,9 +163,37 @@ fn bindings_of(
     Ok(())
 }
 
+/// The modelDescription inside an .fmu file.
+pub fn model_description(fmu: &Path) -> Result<model_description::FmiModelDescription, String> {
+    let f = std::fs::File::open(fmu).map_err(|e| format!("{}: {e}", fmu.display()))?;
+    let mut z = zip::ZipArchive::new(f).map_err(|e| format!("{}: {e}", fmu.display()))?;
+    let mut xml = String::new();
+    z.by_name("modelDescription.xml")
+        .map_err(|e| format!("{}: {e}", fmu.display()))?
+        .read_to_string(&mut xml)
+        .map_err(|e| e.to_string())?;
+    model_description::parse(&xml).map_err(|e| format!("{}: modelDescription: {e}", fmu.display()))
+}
+
 impl System {
+    /// The components whose FMU has model name `model`.
+    pub fn components_of(&self, model: &str) -> Result<Vec<String>, String> {
+        let mut out = Vec::new();
+        for c in &self.components {
+            if model_description(&c.fmu)?.model_name == model {
+                out.push(c.name.clone());
+            }
+        }
+        Ok(out)
+    }
+
     /// Read an .ssp archive, a directory holding SystemStructure.ssd, or an .ssd file.
     pub fn load(path: &Path) -> Result<System, String> {
+        Self::load_in(path, None)
+    }
+
+    /// As `load`, extracting an archive below `work` instead of the temporary directory.
+    pub fn load_in(path: &Path, work: Option<&Path>) -> Result<System, String> {
         let (root, ssd_path, tmp) = if path.is_dir() {
             (path.to_path_buf(), path.join("SystemStructure.ssd"), None)
         } else if path.extension().is_some_and(|e| e == "ssd") {
@@ -171,7 +203,7 @@ impl System {
             if !path.exists() {
                 return Err(format!("{}: no such system file", path.display()));
             }
-            let tmp = TempDir::new("ssp")?;
+            let tmp = TempDir::new_in(work, "ssp")?;
             unzip_all(path, &tmp.0)?;
             (tmp.0.clone(), tmp.0.join("SystemStructure.ssd"), Some(tmp))
         };

@@ -1,12 +1,12 @@
-//! The packaging tool as a library: packaging, the importer, the co-simulation runner,
-//! metrics, plots, the report, the SSP file and the benchmarks.
+//! The packaging tool as a library: building and packaging the FMUs and systems, the
+//! experiment files and their runs, metrics, plots and reports, the soak test.
 
-pub mod cosim;
-pub mod experiments;
-pub mod metrics;
+pub mod experiment;
+pub mod hand;
 pub mod package;
 pub mod plots;
-pub mod scenario;
+pub mod report;
+pub mod runner;
 pub mod soak;
 pub mod ssp;
 pub mod systems;

@@ -7,16 +7,20 @@ use std::sync::Once;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::cosim::Trace;
+use cosim::evaluate::to_display;
+use cosim::Results;
 
-const COLORS: [RGBColor; 4] = [
+use crate::experiment::{Experiment, PanelSpec};
+use crate::runner::{file_label, Run};
+
+pub const COLORS: [RGBColor; 4] = [
     RGBColor(200, 30, 30),
     RGBColor(30, 90, 200),
     RGBColor(20, 140, 60),
     RGBColor(150, 80, 200),
 ];
 
-fn font() {
+pub fn font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         let _ = plotters::style::register_font(
@@ -35,7 +39,7 @@ pub struct Curve<'a> {
     pub color: Option<usize>,
 }
 
-fn range(curves: &[Curve]) -> (f64, f64) {
+pub fn range(curves: &[Curve]) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for c in curves {
         for &v in &c.y {
@@ -52,7 +56,7 @@ fn range(curves: &[Curve]) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+pub type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
 /// The corner of the plot where the legend covers the fewest curve points.
 fn legend_corner(
@@ -90,7 +94,7 @@ fn legend_corner(
         .unwrap()
 }
 
-fn panel(
+pub fn panel(
     area: &Area,
     title: &str,
     y_desc: &str,
@@ -147,74 +151,124 @@ fn panel(
     Ok(())
 }
 
-/// Closed loop: angle with reference, error, current and sliding variable, with every
-/// controller overlaid (as in the paper's Figs. 7–19).
-pub fn closed_loop(path: &Path, title: &str, runs: &[(String, &Trace)]) -> Result<(), String> {
-    font();
-    let root = BitMapBackend::new(path, (1400, 1300)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let (top, body) = root.split_vertically(40);
-    top.titled(title, ("sans-serif", 26))
-        .map_err(|e| e.to_string())?;
-    let areas = body.split_evenly((4, 1));
-    let t = runs[0].1.col("time");
-    let mut angle = vec![Curve {
-        label: "reference r".into(),
-        x: t,
-        y: runs[0].1.col("ref_deg").to_vec(),
-        color: None,
-    }];
-    let mut err = Vec::new();
-    let mut cur = Vec::new();
-    let mut s = Vec::new();
-    for (i, (name, tr)) in runs.iter().enumerate() {
-        angle.push(Curve {
-            label: format!("theta, {name}"),
+/// A recorded signal in a reporting unit (default: its display unit), and that unit.
+pub fn signal(r: &Results, name: &str, unit: Option<&str>) -> Result<(Vec<f64>, String), String> {
+    let i = r
+        .names
+        .iter()
+        .position(|n| n == name)
+        .ok_or_else(|| format!("plot: \"{name}\" was not recorded"))?;
+    let (u, d) = r.units[i].clone();
+    let u = u.unwrap_or_default();
+    let target = unit.map(str::to_owned).or(d).unwrap_or_else(|| u.clone());
+    let f = to_display(&u, &target)?;
+    Ok((r.cols[i].iter().map(|&x| f(x)).collect(), target))
+}
+
+fn draw_panel(area: &Area, p: &PanelSpec, runs: &[Run]) -> Result<(), String> {
+    let t = runs[0].results.time();
+    let mut curves = Vec::new();
+    let mut unit = p.unit.clone().unwrap_or_default();
+    let reference = match &p.reference {
+        Some(r) => {
+            let (y, u) = signal(&runs[0].results, r, p.unit.as_deref())?;
+            unit = u;
+            Some(y)
+        }
+        None => None,
+    };
+    if let (Some(y), false) = (&reference, p.error) {
+        curves.push(Curve {
+            label: format!("reference {}", p.reference.as_deref().unwrap_or("")),
             x: t,
-            y: tr.col("theta_deg").to_vec(),
-            color: Some(i),
-        });
-        let e: Vec<f64> = tr
-            .col("theta_deg")
-            .iter()
-            .zip(tr.col("ref_deg"))
-            .map(|(a, b)| a - b)
-            .collect();
-        err.push(Curve {
-            label: format!("theta - r, {name}"),
-            x: t,
-            y: e,
-            color: Some(i),
-        });
-        cur.push(Curve {
-            label: format!("u, {name}"),
-            x: t,
-            y: tr.col("current_A").to_vec(),
-            color: Some(i),
-        });
-        s.push(Curve {
-            label: format!("s, {name}"),
-            x: t,
-            y: tr.col("s").to_vec(),
-            color: Some(i),
+            y: y.clone(),
+            color: None,
         });
     }
-    panel(&areas[0], "Joint angle", "angle (deg)", "time (s)", &angle)?;
-    panel(&areas[1], "Tracking error", "error (deg)", "time (s)", &err)?;
-    panel(
-        &areas[2],
-        "Control current",
-        "current (A)",
-        "time (s)",
-        &cur,
-    )?;
-    panel(&areas[3], "Sliding variable", "s (-)", "time (s)", &s)?;
-    root.present().map_err(|e| e.to_string())
+    for (i, run) in runs.iter().enumerate() {
+        for (j, name) in p.signals.iter().enumerate() {
+            let (y, u) = signal(
+                &run.results,
+                name,
+                p.unit.as_deref().or(Some(&unit)).filter(|u| !u.is_empty()),
+            )?;
+            unit = u;
+            let y = match (&reference, p.error) {
+                (Some(r), true) => {
+                    let (rr, _) =
+                        signal(&run.results, p.reference.as_deref().unwrap(), Some(&unit))?;
+                    let _ = r;
+                    y.iter().zip(&rr).map(|(a, b)| a - b).collect()
+                }
+                _ => y,
+            };
+            let what = if p.error {
+                format!("{name} - reference")
+            } else {
+                name.clone()
+            };
+            curves.push(Curve {
+                label: if runs.len() > 1 {
+                    format!("{what}, {}", run.label)
+                } else {
+                    what
+                },
+                x: t,
+                y,
+                color: Some(i * p.signals.len() + j),
+            });
+        }
+    }
+    let y_desc = if unit.is_empty() {
+        "-".to_string()
+    } else {
+        unit
+    };
+    panel(area, &p.title, &y_desc, "time (s)", &curves)
+}
+
+/// The plots an experiment file asks for (and the built-in ones of Exp. a): file names.
+pub fn experiment(out: &Path, exp: &Experiment, runs: &[Run]) -> Result<Vec<String>, String> {
+    font();
+    let mut files = Vec::new();
+    if exp.observers.is_some() {
+        let name = format!("{}.png", exp.id);
+        observers(&out.join(&name), runs)?;
+        files.push(name);
+        let name = format!("{}_hysteresis.png", exp.id);
+        hysteresis(
+            &out.join(&name),
+            &runs[0].results,
+            &format!("open loop, {}", runs[0].label),
+        )?;
+        files.push(name);
+    }
+    for (i, p) in exp.plots.iter().enumerate() {
+        let name = if exp.plots.len() == 1 {
+            format!("{}.png", exp.id)
+        } else {
+            format!("{}_{}.png", exp.id, file_label(&p.title))
+        };
+        let path = out.join(&name);
+        let root =
+            BitMapBackend::new(&path, (1400, 40 + 315 * p.panel.len() as u32)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let (top, body) = root.split_vertically(40);
+        top.titled(&p.title, ("sans-serif", 26))
+            .map_err(|e| e.to_string())?;
+        let areas = body.split_evenly((p.panel.len(), 1));
+        for (panel, area) in p.panel.iter().zip(areas.iter()) {
+            draw_panel(area, panel, runs)
+                .map_err(|e| format!("{}: plot {}: {e}", exp.path.display(), i + 1))?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+        files.push(name);
+    }
+    Ok(files)
 }
 
 /// Exp. a: plant angle against the nominal model and the two observers, one panel per period.
-pub fn observers(path: &Path, runs: &[(f64, &Trace)]) -> Result<(), String> {
-    font();
+pub fn observers(path: &Path, runs: &[Run]) -> Result<(), String> {
     let root = BitMapBackend::new(path, (1400, 300 * runs.len() as u32 + 40)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let (top, body) = root.split_vertically(40);
@@ -224,36 +278,41 @@ pub fn observers(path: &Path, runs: &[(f64, &Trace)]) -> Result<(), String> {
     )
     .map_err(|e| e.to_string())?;
     let areas = body.split_evenly((runs.len(), 1));
-    for ((period, tr), area) in runs.iter().zip(areas.iter()) {
+    for (run, area) in runs.iter().zip(areas.iter()) {
+        let r = &run.results;
         let (left, right) = area.split_horizontally(820);
-        let t = tr.col("time");
-        let th = tr.col("theta_deg");
+        let t = r.time();
+        let th = signal(r, "plant.theta", Some("deg"))?.0;
+        let nom = signal(r, "nominal_model_theta", Some("deg"))?.0;
+        let vg = signal(r, "vgeso.theta1_hat", Some("deg"))?.0;
+        let le = signal(r, "leso.theta1_hat", Some("deg"))?.0;
         let curves = [
             Curve {
                 label: "plant".into(),
                 x: t,
-                y: th.to_vec(),
+                y: th.clone(),
                 color: None,
             },
             Curve {
                 label: "nominal model".into(),
                 x: t,
-                y: tr.col("nominal_deg").to_vec(),
+                y: nom,
                 color: Some(2),
             },
             Curve {
                 label: "VGESO theta1_hat".into(),
                 x: t,
-                y: tr.col("vgeso_deg").to_vec(),
+                y: vg.clone(),
                 color: Some(0),
             },
             Curve {
                 label: "LESO theta1_hat".into(),
                 x: t,
-                y: tr.col("leso_deg").to_vec(),
+                y: le.clone(),
                 color: Some(1),
             },
         ];
+        let period = run.label.trim_start_matches('P');
         panel(
             &left,
             &format!("u = 0.2 - 0.2 cos(2 pi t / {period} s)"),
@@ -262,24 +321,18 @@ pub fn observers(path: &Path, runs: &[(f64, &Trace)]) -> Result<(), String> {
             &curves,
         )?;
         // The observers lie on the plant curve at this scale: show their errors beside it.
-        let diff = |c: &str| {
-            tr.col(c)
-                .iter()
-                .zip(th)
-                .map(|(a, b)| a - b)
-                .collect::<Vec<f64>>()
-        };
+        let diff = |y: &[f64]| y.iter().zip(&th).map(|(a, b)| a - b).collect::<Vec<f64>>();
         let errors = [
             Curve {
                 label: "VGESO - plant".into(),
                 x: t,
-                y: diff("vgeso_deg"),
+                y: diff(&vg),
                 color: Some(0),
             },
             Curve {
                 label: "LESO - plant".into(),
                 x: t,
-                y: diff("leso_deg"),
+                y: diff(&le),
                 color: Some(1),
             },
         ];
@@ -295,29 +348,28 @@ pub fn observers(path: &Path, runs: &[(f64, &Trace)]) -> Result<(), String> {
 }
 
 /// The hysteresis loop of an open-loop run: R and the angle against wire temperature.
-pub fn hysteresis(path: &Path, tr: &Trace, what: &str) -> Result<(), String> {
-    font();
+pub fn hysteresis(path: &Path, r: &Results, what: &str) -> Result<(), String> {
     let root = BitMapBackend::new(path, (1400, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let (top, body) = root.split_vertically(40);
     top.titled(&format!("Hysteresis loop ({what})"), ("sans-serif", 26))
         .map_err(|e| e.to_string())?;
-    let (l, r) = body.split_horizontally(700);
-    let temp = tr.col("T_degC");
+    let (l, rr) = body.split_horizontally(700);
+    let temp = signal(r, "plant.T_wire", Some("degC"))?.0;
     let c1 = [Curve {
         label: "martensite fraction R".into(),
-        x: temp,
-        y: tr.col("R").to_vec(),
+        x: &temp,
+        y: signal(r, "plant.R_m", None)?.0,
         color: Some(0),
     }];
     let c2 = [Curve {
         label: "joint angle".into(),
-        x: temp,
-        y: tr.col("theta_deg").to_vec(),
+        x: &temp,
+        y: signal(r, "plant.theta", Some("deg"))?.0,
         color: Some(1),
     }];
     xy_panel(&l, "R against wire temperature", "R (-)", &c1)?;
-    xy_panel(&r, "Angle against wire temperature", "angle (deg)", &c2)?;
+    xy_panel(&rr, "Angle against wire temperature", "angle (deg)", &c2)?;
     root.present().map_err(|e| e.to_string())
 }
 

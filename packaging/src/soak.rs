@@ -8,8 +8,8 @@ use std::path::Path;
 
 use sha2::{Digest, Sha256};
 
-use crate::scenario::TS;
 use cosim::importer::{Fmu, Slave};
+use sma_physics::TS;
 
 pub struct SoakReport {
     pub steps: u64,

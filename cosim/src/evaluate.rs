@@ -1,0 +1,326 @@
+//! Metrics a file can name, evaluated on a run's recording: step response, tracking,
+//! disturbance peaks, control total variation, extremes, times of events. Signals are
+//! converted to the unit the metric reports in (a variable's display unit by default)
+//! before anything is computed, so a metric in degrees is computed from degrees.
+
+use crate::metrics;
+use crate::results::Results;
+
+/// What to compute.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Kind {
+    /// Overshoot, settling time and steady-state error of a step in `reference` (several
+    /// windows: their means, unsettled steps counted as their window's length).
+    Step {
+        band: f64,
+        steady: f64,
+    },
+    /// RMSE and maximum |signal − reference|.
+    Tracking,
+    /// Maximum |signal − reference| per window (several windows: also their mean).
+    PeakError,
+    Rmse,
+    /// Σ|u_{k+1} − u_k| over the window.
+    ControlTv,
+    /// The largest / smallest value of every matched signal over the window.
+    Max,
+    Min,
+    /// The value at a time (s).
+    ValueAt(f64),
+    /// Seconds from the window start to the first sample a Boolean signal is true.
+    FirstTrue,
+    /// Seconds from the window start after which a Boolean signal stays true to the
+    /// window's end (None: false at the end).
+    TrueFrom,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Reference {
+    Signal(String),
+    /// A constant, in the metric's unit.
+    Value(f64),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Metric {
+    pub name: String,
+    pub kind: Kind,
+    /// A recorded `component.variable`; for Max/Min a `*` pattern over several.
+    pub signal: String,
+    pub reference: Option<Reference>,
+    /// [from, to) in seconds; empty: the whole run.
+    pub windows: Vec<(f64, f64)>,
+    /// The unit to report in (None: the signal's display unit, else its unit).
+    pub unit: Option<String>,
+    /// Informative metrics get no comparison verdict.
+    pub informative: bool,
+}
+
+/// One computed number (None: "not settled", "not held", "never").
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    pub name: String,
+    pub unit: String,
+    pub value: Option<f64>,
+    pub informative: bool,
+}
+
+/// SI (or FMU) unit to a reporting unit: exact operations, so that a value converted
+/// here equals one converted by `x.to_degrees()` or `x - 273.15` anywhere else.
+pub fn to_display(unit: &str, display: &str) -> Result<fn(f64) -> f64, String> {
+    fn id(x: f64) -> f64 {
+        x
+    }
+    fn deg(x: f64) -> f64 {
+        x.to_degrees()
+    }
+    fn celsius(x: f64) -> f64 {
+        x - model_description::units::ZERO_CELSIUS
+    }
+    fn mega(x: f64) -> f64 {
+        x / 1e6
+    }
+    fn giga(x: f64) -> f64 {
+        x / 1e9
+    }
+    fn milli(x: f64) -> f64 {
+        x * 1e3
+    }
+    Ok(match (unit, display) {
+        (u, d) if u == d => id,
+        ("rad", "deg") | ("rad/s", "deg/s") | ("rad/s2", "deg/s2") | ("rad/s3", "deg/s3") => deg,
+        ("K", "degC") => celsius,
+        ("Pa", "MPa") | ("Pa/K", "MPa/K") => mega,
+        ("Pa", "GPa") => giga,
+        ("N.m", "mN.m")
+        | ("kg", "g")
+        | ("m", "mm")
+        | ("s", "ms")
+        | ("A", "mA")
+        | ("m/s", "mm/s") => milli,
+        _ => return Err(format!("\"{unit}\" cannot be reported in \"{display}\"")),
+    })
+}
+
+type Conv = fn(f64) -> f64;
+
+/// The unit `signal` is reported in and the conversion to it.
+fn unit_of(
+    r: &Results,
+    signal: &str,
+    want: Option<&str>,
+) -> Result<(String, Conv), String> {
+    let i = r
+        .names
+        .iter()
+        .position(|n| n == signal)
+        .ok_or_else(|| format!("\"{signal}\" was not recorded"))?;
+    let (u, d) = r.units.get(i).cloned().unwrap_or_default();
+    let u = u.unwrap_or_default();
+    let target = want.map(str::to_owned).or(d).unwrap_or_else(|| u.clone());
+    let f = to_display(&u, &target).map_err(|e| format!("{signal}: {e}"))?;
+    Ok((target, f))
+}
+
+fn converted(r: &Results, signal: &str, f: fn(f64) -> f64) -> Result<Vec<f64>, String> {
+    Ok(r.need(signal)?.iter().map(|&x| f(x)).collect())
+}
+
+fn matching(r: &Results, pattern: &str) -> Vec<String> {
+    r.names
+        .iter()
+        .skip(1)
+        .filter(|n| crate::master::glob(pattern, n))
+        .cloned()
+        .collect()
+}
+
+impl Metric {
+    pub fn evaluate(&self, r: &Results) -> Result<Vec<Row>, String> {
+        let ts = r.base_step;
+        let n = r.len();
+        let windows: Vec<std::ops::Range<usize>> = if self.windows.is_empty() {
+            std::iter::once(0..n).collect()
+        } else {
+            self.windows
+                .iter()
+                .map(|&(a, b)| metrics::window(a, b, ts))
+                .collect()
+        };
+        let signals = matching(r, &self.signal);
+        let Some(first) = signals.first() else {
+            return Err(format!(
+                "metric \"{}\": \"{}\" matches nothing recorded",
+                self.name, self.signal
+            ));
+        };
+        let (unit, f) = unit_of(r, first, self.unit.as_deref())?;
+        let y = converted(r, first, f)?;
+        let reference = || -> Result<Vec<f64>, String> {
+            match &self.reference {
+                Some(Reference::Signal(s)) => {
+                    let (_, g) = unit_of(r, s, Some(&unit))?;
+                    converted(r, s, g)
+                }
+                Some(Reference::Value(v)) => Ok(vec![*v; n]),
+                None => Err(format!("metric \"{}\" needs a reference", self.name)),
+            }
+        };
+        let row = |name: String, unit: &str, value: Option<f64>| Row {
+            name,
+            unit: unit.to_owned(),
+            value,
+            informative: self.informative,
+        };
+        let label = |what: &str, w: &std::ops::Range<usize>| {
+            if windows.len() > 1 {
+                format!(
+                    "{}: {what}, {:.4}-{:.4} s",
+                    self.name,
+                    w.start as f64 * ts,
+                    w.end as f64 * ts
+                )
+            } else if what.is_empty() {
+                self.name.clone()
+            } else {
+                format!("{}: {what}", self.name)
+            }
+        };
+        let mut rows = Vec::new();
+        match &self.kind {
+            Kind::Step { band, steady } => {
+                let rf = reference()?;
+                let (mut os, mut st, mut ss, mut unsettled) = (0.0, 0.0, 0.0, 0);
+                for w in &windows {
+                    let r_new = rf[w.start.min(n - 1)];
+                    let r_old = if w.start == 0 { y[0] } else { rf[w.start - 1] };
+                    let m = metrics::step_metrics(&y, r_old, r_new, w.clone(), *steady, *band, ts);
+                    os += m.overshoot;
+                    ss += m.steady_state_error;
+                    match m.settling_time {
+                        Some(t) => st += t,
+                        None => {
+                            st += w.len() as f64 * ts;
+                            unsettled += 1;
+                        }
+                    }
+                    if windows.len() == 1 {
+                        rows.push(row(label("overshoot", w), &unit, Some(m.overshoot)));
+                        rows.push(row(label("settling time", w), "s", m.settling_time));
+                        rows.push(row(
+                            label("steady-state error", w),
+                            &unit,
+                            Some(m.steady_state_error),
+                        ));
+                    }
+                }
+                if windows.len() > 1 {
+                    let k = windows.len() as f64;
+                    rows.push(row(
+                        format!("{}: mean overshoot", self.name),
+                        &unit,
+                        Some(os / k),
+                    ));
+                    rows.push(row(
+                        format!(
+                            "{}: mean settling time (unsettled = window length)",
+                            self.name
+                        ),
+                        "s",
+                        Some(st / k),
+                    ));
+                    rows.push(row(
+                        format!("{}: steps not settled", self.name),
+                        "",
+                        Some(unsettled as f64),
+                    ));
+                    rows.push(row(
+                        format!("{}: mean steady-state error", self.name),
+                        &unit,
+                        Some(ss / k),
+                    ));
+                }
+            }
+            Kind::Tracking => {
+                let rf = reference()?;
+                for w in &windows {
+                    rows.push(row(
+                        label("RMSE", w),
+                        &unit,
+                        Some(metrics::rmse(&y, &rf, w.clone())),
+                    ));
+                    rows.push(row(
+                        label("max |e|", w),
+                        &unit,
+                        Some(metrics::max_abs_error(&y, &rf, w.clone())),
+                    ));
+                }
+            }
+            Kind::PeakError | Kind::Rmse => {
+                let rf = reference()?;
+                let mut all = Vec::new();
+                for w in &windows {
+                    let v = if self.kind == Kind::Rmse {
+                        metrics::rmse(&y, &rf, w.clone())
+                    } else {
+                        metrics::max_abs_error(&y, &rf, w.clone())
+                    };
+                    all.push(v);
+                    rows.push(row(label("", w), &unit, Some(v)));
+                }
+                if windows.len() > 1 {
+                    rows.push(row(
+                        format!("{}: mean of the {} windows", self.name, windows.len()),
+                        &unit,
+                        Some(all.iter().sum::<f64>() / all.len() as f64),
+                    ));
+                }
+            }
+            Kind::ControlTv => {
+                for w in &windows {
+                    rows.push(row(
+                        label("", w),
+                        &unit,
+                        Some(metrics::total_variation(&y, w.clone())),
+                    ));
+                }
+            }
+            Kind::Max | Kind::Min => {
+                for w in &windows {
+                    let mut best: Option<f64> = None;
+                    for s in &signals {
+                        let (_, g) = unit_of(r, s, Some(&unit))?;
+                        let ys = converted(r, s, g)?;
+                        let v = if self.kind == Kind::Max {
+                            metrics::max_over(&ys, w.clone())
+                        } else {
+                            metrics::min_over(&ys, w.clone())
+                        };
+                        best = match (best, v) {
+                            (Some(a), Some(b)) if self.kind == Kind::Max => Some(a.max(b)),
+                            (Some(a), Some(b)) => Some(a.min(b)),
+                            (a, b) => a.or(b),
+                        };
+                    }
+                    rows.push(row(label("", w), &unit, best));
+                }
+            }
+            Kind::ValueAt(t) => {
+                let k = ((t / ts).round() as usize).min(n - 1);
+                rows.push(row(self.name.clone(), &unit, Some(y[k])));
+            }
+            Kind::FirstTrue | Kind::TrueFrom => {
+                let b = r.need(first)?;
+                for w in &windows {
+                    let k = if self.kind == Kind::FirstTrue {
+                        metrics::first_true(b, w.clone())
+                    } else {
+                        metrics::true_from(b, w.clone())
+                    };
+                    rows.push(row(label("", w), "s", k.map(|k| (k - w.start) as f64 * ts)));
+                }
+            }
+        }
+        Ok(rows)
+    }
+}

@@ -1,0 +1,696 @@
+//! Experiment files (TOML): what a user writes to run a system, without Rust.
+//!
+//! One convention throughout: a bare number is in the variable's own (SI) unit as the
+//! FMU declares it (rad, K, A, kg, N.m) and times are in seconds; any value may instead
+//! be a string with its unit, "20 deg", "24 degC", "50 g", "500 ms". Events happen at
+//! sample indices: a time must be a whole number of base steps. Unknown keys, wrong
+//! types, non-integer integers and contradictory settings are refused with the file,
+//! line and field named. docs/experiment-files.md is the reference.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use cosim::evaluate::{Kind, Metric, Reference};
+use cosim::{Literal, Shape, StartValue, Stimulus};
+use serde::Deserialize;
+
+/// A number in the variable's unit (or seconds), or "<number> <unit>".
+#[derive(Deserialize, Debug, Clone, PartialEq)]
+#[serde(untagged)]
+pub enum Quantity {
+    Number(f64),
+    Text(String),
+}
+
+/// A start value: a Boolean, an integer, a real, or "<number> <unit>".
+#[derive(Deserialize, Debug, Clone, PartialEq)]
+#[serde(untagged)]
+pub enum Value {
+    Bool(bool),
+    Int(i64),
+    Real(f64),
+    Text(String),
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct File {
+    /// Short name: file names of the CSVs and plots (default: the file's stem).
+    pub id: Option<String>,
+    pub title: String,
+    /// The system: an .ssp file, looked up in the dist directory unless it is a path.
+    pub system: String,
+    /// The run's length (every kind but "observers", whose runs last their periods).
+    pub duration: Option<Quantity>,
+    /// The base communication step (default: the system's).
+    pub step: Option<Quantity>,
+    /// Per-component communication steps ("component pattern" = step).
+    #[serde(default)]
+    pub component_steps: BTreeMap<String, Quantity>,
+    /// A built-in report section: "observers" (Exp. a) or "hand" (Exp. e).
+    pub kind: Option<String>,
+    /// One run per entry, setting `kind` of every AnftsmcController component.
+    pub controllers: Option<Vec<String>>,
+    /// One run per entry, each with its own start values (instead of `controllers`).
+    #[serde(default)]
+    pub variant: Vec<Variant>,
+    /// Start values of every run, by component.variable (wildcards allowed).
+    #[serde(default)]
+    pub start: BTreeMap<String, Value>,
+    #[serde(default)]
+    pub stimulus: Vec<StimulusSpec>,
+    /// Extra variables to record (every output is recorded anyway).
+    #[serde(default)]
+    pub record: Vec<String>,
+    #[serde(default)]
+    pub metric: Vec<MetricSpec>,
+    #[serde(default)]
+    pub plot: Vec<PlotSpec>,
+    /// Claims of the paper and the metric that tests each (the report says whether it holds).
+    #[serde(default)]
+    pub claim: Vec<Claim>,
+    pub observers: Option<ObserversSpec>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct Variant {
+    pub label: String,
+    #[serde(default)]
+    pub start: BTreeMap<String, Value>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct StimulusSpec {
+    /// component.variable: an unconnected input or a tunable parameter.
+    pub target: String,
+    /// The unit of every value below (default: the variable's own).
+    pub unit: Option<String>,
+    pub constant: Option<f64>,
+    pub steps: Option<StepsSpec>,
+    pub pulses: Option<Vec<PulseSpec>>,
+    pub sinusoid: Option<SinusoidSpec>,
+    pub table: Option<TableSpec>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct StepsSpec {
+    pub levels: Vec<f64>,
+    /// How long each level holds.
+    pub every: Quantity,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct PulseSpec {
+    pub from: Quantity,
+    pub to: Quantity,
+    pub value: f64,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct SinusoidSpec {
+    pub amplitude: f64,
+    pub offset: f64,
+    pub period: Quantity,
+    /// 0: the value; 1, 2, 3: its time derivatives (for a controller's bypass inputs).
+    #[serde(default)]
+    pub derivative: u8,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct TableSpec {
+    /// Times from which each value holds (ascending).
+    pub at: Vec<Quantity>,
+    pub values: Vec<f64>,
+    /// The value before the first time (default 0).
+    #[serde(default)]
+    pub before: f64,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct MetricSpec {
+    pub name: String,
+    /// step, tracking, peak_error, rmse, control_tv, max, min, value_at, first_true, true_from
+    pub kind: String,
+    pub signal: String,
+    /// A recorded component.variable, or a value ("20 deg").
+    pub reference: Option<Value>,
+    pub window: Option<[Quantity; 2]>,
+    pub windows: Option<Vec<[Quantity; 2]>>,
+    /// step: the settling band (default 0.5 deg) and the steady-state window (default 2 s).
+    pub band: Option<Quantity>,
+    pub steady: Option<Quantity>,
+    /// value_at: the time.
+    pub at: Option<Quantity>,
+    /// The unit to report in (default: the signal's display unit).
+    pub unit: Option<String>,
+    #[serde(default)]
+    pub informative: bool,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct PlotSpec {
+    pub title: String,
+    pub panel: Vec<PanelSpec>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct PanelSpec {
+    pub title: String,
+    /// Signals drawn for every run (the first run only for a reference drawn in black).
+    #[serde(default)]
+    pub signals: Vec<String>,
+    #[serde(default)]
+    pub reference: Option<String>,
+    /// Draw signal − reference instead.
+    #[serde(default)]
+    pub error: bool,
+    pub unit: Option<String>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct Claim {
+    pub text: String,
+    /// The metric's row name (a prefix matches; end with " |" for an exact name).
+    pub metric: String,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct ObserversSpec {
+    /// Periods P of u = 0.2 - 0.2 cos(2 pi t / P) A.
+    pub periods: Vec<Quantity>,
+    pub periods_per_run: f64,
+    /// Nominal model d3theta = a0 + a1 theta + a2 dtheta + a3 ddtheta + g_n u (theta in deg).
+    pub nominal: [f64; 5],
+}
+
+/// Where in the text `needle` first appears, as "line N".
+pub fn line_of(text: &str, needle: &str) -> String {
+    text.lines()
+        .position(|l| l.contains(needle))
+        .map(|i| format!("line {}", i + 1))
+        .unwrap_or_else(|| "(no line)".into())
+}
+
+/// "5 deg" → (5, Some("deg")); 5 → (5, None).
+pub fn split_unit(q: &Quantity) -> Result<(f64, Option<String>), String> {
+    match q {
+        Quantity::Number(x) => Ok((*x, None)),
+        Quantity::Text(t) => {
+            let t = t.trim();
+            let cut = t
+                .find(|c: char| !(c.is_ascii_digit() || "+-.eE".contains(c)))
+                .unwrap_or(t.len());
+            let (num, unit) = t.split_at(cut);
+            let x: f64 = num
+                .trim()
+                .parse()
+                .map_err(|_| format!("\"{t}\" is not \"<number> <unit>\""))?;
+            let unit = unit.trim();
+            Ok((x, (!unit.is_empty()).then(|| unit.to_owned())))
+        }
+    }
+}
+
+/// A time in seconds (a bare number, or with s / ms); "end" is the end of the run
+/// (infinity: a window to "end" includes the last sample).
+pub fn seconds(q: &Quantity) -> Result<f64, String> {
+    if matches!(q, Quantity::Text(t) if t.trim() == "end") {
+        return Ok(f64::INFINITY);
+    }
+    let (x, u) = split_unit(q)?;
+    let t = match u.as_deref() {
+        None | Some("s") => x,
+        Some("ms") => x / 1000.0,
+        Some("min") => x * 60.0,
+        Some(other) => return Err(format!("\"{other}\" is not a unit of time (s, ms, min)")),
+    };
+    if !t.is_finite() || t < 0.0 {
+        return Err(format!("{t} s: a time must be finite and >= 0"));
+    }
+    Ok(t)
+}
+
+/// A time that must be finite ("end" is not allowed here).
+pub fn finite_seconds(q: &Quantity) -> Result<f64, String> {
+    let t = seconds(q)?;
+    if t.is_infinite() {
+        return Err("\"end\" is only allowed as the end of a window".into());
+    }
+    Ok(t)
+}
+
+/// A time as a sample index: it must be a whole number of steps.
+pub fn sample(q: &Quantity, ts: f64) -> Result<usize, String> {
+    let t = finite_seconds(q)?;
+    let k = t / ts;
+    if (k - k.round()).abs() > 1e-9 * k.max(1.0) {
+        return Err(format!(
+            "{t} s is not a whole number of {} ms steps (events happen at samples)",
+            ts * 1e3
+        ));
+    }
+    Ok(k.round() as usize)
+}
+
+/// A parsed, checked experiment: everything a run needs.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    pub path: PathBuf,
+    pub id: String,
+    pub title: String,
+    pub system: PathBuf,
+    pub system_name: String,
+    pub duration: f64,
+    pub step: Option<f64>,
+    pub component_steps: Vec<(String, f64)>,
+    pub kind: Option<String>,
+    /// (label, start values, controller kind it sets or None)
+    pub runs: Vec<(String, Vec<StartValue>, Option<i64>)>,
+    pub start: Vec<StartValue>,
+    pub stimuli: Vec<Stimulus>,
+    pub record: Vec<String>,
+    pub metrics: Vec<Metric>,
+    pub plots: Vec<PlotSpec>,
+    pub claims: Vec<Claim>,
+    pub observers: Option<(Vec<f64>, f64, [f64; 5])>,
+    /// kind = "hand": the §9.7 section, with windows where posture and object hold.
+    pub hand: bool,
+    /// What the user set, for the report: (what, value).
+    pub settings: Vec<(String, String)>,
+}
+
+fn literal(v: &Value) -> Result<(Literal, Option<String>), String> {
+    Ok(match v {
+        Value::Bool(b) => (Literal::Boolean(*b), None),
+        Value::Int(i) => (Literal::Integer(*i), None),
+        Value::Real(x) => (Literal::Real(*x), None),
+        Value::Text(_) => {
+            let q = match v {
+                Value::Text(t) => Quantity::Text(t.clone()),
+                _ => unreachable!(),
+            };
+            let (x, u) = split_unit(&q)?;
+            (Literal::Real(x), u)
+        }
+    })
+}
+
+fn show(v: &Value) -> String {
+    match v {
+        Value::Bool(b) => b.to_string(),
+        Value::Int(i) => i.to_string(),
+        Value::Real(x) => x.to_string(),
+        Value::Text(t) => t.clone(),
+    }
+}
+
+pub const CONTROLLER_KINDS: [&str; 2] = ["ANFTSMC", "ESMC"];
+
+impl Experiment {
+    /// Read and check `path`; `dist` is where system names are looked up.
+    pub fn load(path: &Path, dist: &Path) -> Result<Experiment, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let f: File = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        let at = |field: &str, needle: &str, e: String| {
+            format!(
+                "{}: {}, field {field}: {e}",
+                path.display(),
+                line_of(&text, needle)
+            )
+        };
+        let id = f.id.clone().unwrap_or_else(|| {
+            path.file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("experiment")
+                .to_owned()
+        });
+        let system = if f.system.contains('/') {
+            path.parent().unwrap_or(Path::new(".")).join(&f.system)
+        } else {
+            dist.join(&f.system)
+        };
+        let observers_kind = f.kind.as_deref() == Some("observers");
+        let duration = match (&f.duration, observers_kind) {
+            (Some(q), false) => finite_seconds(q).map_err(|e| at("duration", "duration", e))?,
+            (None, false) => {
+                return Err(at(
+                    "duration",
+                    "title",
+                    "missing: how long is the run?".into(),
+                ))
+            }
+            (Some(_), true) => {
+                return Err(at(
+                    "duration",
+                    "duration",
+                    "an observers experiment's runs last their periods".into(),
+                ))
+            }
+            (None, true) => 0.0,
+        };
+        if duration <= 0.0 && !observers_kind {
+            return Err(at("duration", "duration", "must be > 0".into()));
+        }
+        let step = f
+            .step
+            .as_ref()
+            .map(finite_seconds)
+            .transpose()
+            .map_err(|e| at("step", "step", e))?;
+        if step == Some(0.0) {
+            return Err(at("step", "step", "must be > 0".into()));
+        }
+        let ts = step.unwrap_or(sma_physics::TS);
+        let mut settings = vec![("system".to_string(), f.system.clone())];
+        if !observers_kind {
+            settings.push(("duration".into(), format!("{duration} s")));
+        }
+        if let Some(h) = step {
+            settings.push(("step".into(), format!("{h} s")));
+        }
+        let mut component_steps = Vec::new();
+        for (k, q) in &f.component_steps {
+            let h = finite_seconds(q).map_err(|e| at(&format!("component_steps.{k}"), k, e))?;
+            component_steps.push((k.clone(), h));
+            settings.push((format!("component step {k}"), format!("{h} s")));
+        }
+        let starts =
+            |m: &BTreeMap<String, Value>, field: &str| -> Result<Vec<StartValue>, String> {
+                m.iter()
+                    .map(|(k, v)| {
+                        let (lit, unit) =
+                            literal(v).map_err(|e| at(&format!("{field}.\"{k}\""), k, e))?;
+                        Ok(StartValue::new(k, lit, unit.as_deref()))
+                    })
+                    .collect()
+            };
+        let start = starts(&f.start, "start")?;
+        for (k, v) in &f.start {
+            settings.push((format!("start {k}"), show(v)));
+        }
+        let sets_kind =
+            |m: &BTreeMap<String, Value>| m.keys().find(|k| k.ends_with(".kind")).cloned();
+        let mut runs = Vec::new();
+        match (&f.controllers, f.variant.is_empty()) {
+            (Some(_), false) => {
+                return Err(at(
+                    "controllers",
+                    "controllers",
+                    "give either controllers or variants, not both".into(),
+                ))
+            }
+            (Some(list), true) => {
+                if let Some(k) = sets_kind(&f.start) {
+                    return Err(at(
+                        &format!("start.\"{k}\""),
+                        &k,
+                        "contradicts `controllers`, which sets every controller's kind per run"
+                            .into(),
+                    ));
+                }
+                if list.is_empty() {
+                    return Err(at(
+                        "controllers",
+                        "controllers",
+                        "name at least one controller".into(),
+                    ));
+                }
+                for c in list {
+                    let Some(kind) = CONTROLLER_KINDS.iter().position(|k| k == c) else {
+                        return Err(at(
+                            "controllers",
+                            c,
+                            format!("\"{c}\": use ANFTSMC or ESMC"),
+                        ));
+                    };
+                    runs.push((c.clone(), Vec::new(), Some(kind as i64)));
+                }
+            }
+            (None, false) => {
+                for v in &f.variant {
+                    runs.push((
+                        v.label.clone(),
+                        starts(&v.start, &format!("variant \"{}\".start", v.label))?,
+                        None,
+                    ));
+                    for (k, x) in &v.start {
+                        settings.push((format!("variant {} start {k}", v.label), show(x)));
+                    }
+                }
+            }
+            (None, true) => runs.push((String::new(), Vec::new(), None)),
+        }
+        let mut stimuli = Vec::new();
+        for s in &f.stimulus {
+            let field = format!("stimulus \"{}\"", s.target);
+            let err = |e: String| at(&field, &s.target, e);
+            let mut shapes = Vec::new();
+            if let Some(c) = s.constant {
+                shapes.push(Shape::Constant(c));
+            }
+            if let Some(st) = &s.steps {
+                shapes.push(Shape::Steps {
+                    levels: st.levels.clone(),
+                    every: sample(&st.every, ts).map_err(err)?,
+                });
+            }
+            if let Some(p) = &s.pulses {
+                let mut v = Vec::new();
+                for x in p {
+                    v.push((
+                        sample(&x.from, ts).map_err(err)?,
+                        sample(&x.to, ts).map_err(err)?,
+                        x.value,
+                    ));
+                }
+                shapes.push(Shape::Pulses(v));
+            }
+            if let Some(sn) = &s.sinusoid {
+                shapes.push(Shape::Sinusoid {
+                    amplitude: sn.amplitude,
+                    offset: sn.offset,
+                    period: finite_seconds(&sn.period).map_err(err)?,
+                    derivative: sn.derivative,
+                });
+            }
+            if let Some(t) = &s.table {
+                let at_k =
+                    t.at.iter()
+                        .map(|q| sample(q, ts))
+                        .collect::<Result<Vec<_>, _>>()
+                        .map_err(err)?;
+                shapes.push(Shape::Table {
+                    at: at_k,
+                    values: t.values.clone(),
+                    before: t.before,
+                });
+            }
+            let shape = match shapes.len() {
+                1 => shapes.pop().unwrap(),
+                0 => {
+                    return Err(err(
+                        "give one of constant, steps, pulses, sinusoid, table".into()
+                    ))
+                }
+                _ => {
+                    return Err(err(
+                        "give only one of constant, steps, pulses, sinusoid, table".into(),
+                    ))
+                }
+            };
+            shape.check().map_err(err)?;
+            settings.push((
+                format!("stimulus {}", s.target),
+                format!(
+                    "{shape:?}{}",
+                    s.unit
+                        .as_ref()
+                        .map(|u| format!(" in {u}"))
+                        .unwrap_or_default()
+                ),
+            ));
+            stimuli.push(Stimulus::new(&s.target, shape, s.unit.as_deref()));
+        }
+        let mut metrics = Vec::new();
+        for m in &f.metric {
+            let field = format!("metric \"{}\"", m.name);
+            let err = |e: String| at(&field, &m.name, e);
+            let mut windows = Vec::new();
+            if m.window.is_some() && m.windows.is_some() {
+                return Err(err("give window or windows, not both".into()));
+            }
+            for w in m.window.iter().chain(m.windows.iter().flatten()) {
+                let (a, b) = (
+                    finite_seconds(&w[0]).map_err(err)?,
+                    seconds(&w[1]).map_err(err)?,
+                );
+                if !(a < b && (b <= duration + 1e-12 || b.is_infinite())) {
+                    return Err(err(format!(
+                        "window [{a} s, {b} s) must satisfy from < to <= duration ({duration} s), or end at \"end\""
+                    )));
+                }
+                windows.push((a, b));
+            }
+            let q = |o: &Option<Quantity>, default: f64, what: &str| -> Result<f64, String> {
+                match o {
+                    None => Ok(default),
+                    Some(q) => {
+                        let (x, u) = split_unit(q)?;
+                        match (u.as_deref(), m.unit.as_deref()) {
+                            (None, _) => Ok(x),
+                            (Some(a), Some(b)) if a == b => Ok(x),
+                            (Some(a), _) if what == "time" && (a == "s" || a == "ms") => seconds(q),
+                            (Some("deg"), None) if what == "band" => Ok(x),
+                            (Some(a), b) => Err(format!(
+                                "the {what} is given in {a}, but the metric reports in {}",
+                                b.unwrap_or("the signal's display unit")
+                            )),
+                        }
+                    }
+                }
+            };
+            let kind = match m.kind.as_str() {
+                "step" => Kind::Step {
+                    band: q(&m.band, 0.5, "band").map_err(err)?,
+                    steady: q(&m.steady, 2.0, "time").map_err(err)?,
+                },
+                "tracking" => Kind::Tracking,
+                "peak_error" => Kind::PeakError,
+                "rmse" => Kind::Rmse,
+                "control_tv" => Kind::ControlTv,
+                "max" => Kind::Max,
+                "min" => Kind::Min,
+                "value_at" => {
+                    Kind::ValueAt(finite_seconds(m.at.as_ref().ok_or_else(|| err("value_at needs at".into()))?).map_err(err)?)
+                }
+                "first_true" => Kind::FirstTrue,
+                "true_from" => Kind::TrueFrom,
+                k => {
+                    return Err(err(format!(
+                        "kind \"{k}\": use step, tracking, peak_error, rmse, control_tv, max, min, value_at, \
+                         first_true or true_from"
+                    )))
+                }
+            };
+            let needs_ref = matches!(
+                kind,
+                Kind::Step { .. } | Kind::Tracking | Kind::PeakError | Kind::Rmse
+            );
+            let reference = match &m.reference {
+                None if needs_ref => {
+                    return Err(err(format!("kind \"{}\" needs a reference", m.kind)))
+                }
+                None => None,
+                Some(_) if !needs_ref => {
+                    return Err(err(format!("kind \"{}\" takes no reference", m.kind)))
+                }
+                Some(Value::Text(t))
+                    if t.contains('.')
+                        && !t
+                            .trim_start()
+                            .starts_with(|c: char| c.is_ascii_digit() || c == '-') =>
+                {
+                    Some(Reference::Signal(t.clone()))
+                }
+                Some(v) => {
+                    let (lit, u) = literal(v).map_err(err)?;
+                    let x = match lit {
+                        Literal::Real(x) => x,
+                        Literal::Integer(i) => i as f64,
+                        _ => return Err(err("a reference is a signal or a number".into())),
+                    };
+                    if let (Some(u), Some(mu)) = (&u, &m.unit) {
+                        if u != mu {
+                            return Err(err(format!(
+                                "the reference is in {u}, the metric reports in {mu}"
+                            )));
+                        }
+                    }
+                    Some(Reference::Value(x))
+                }
+            };
+            metrics.push(Metric {
+                name: m.name.clone(),
+                kind,
+                signal: m.signal.clone(),
+                reference,
+                windows,
+                unit: m.unit.clone(),
+                informative: m.informative,
+            });
+        }
+        let observers = match (&f.kind, &f.observers) {
+            (Some(k), Some(o)) if k == "observers" => {
+                let periods = o
+                    .periods
+                    .iter()
+                    .map(finite_seconds)
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(|e| at("observers.periods", "periods", e))?;
+                Some((periods, o.periods_per_run, o.nominal))
+            }
+            (Some(k), None) if k == "observers" => {
+                return Err(at(
+                    "kind",
+                    "kind",
+                    "kind = \"observers\" needs an [observers] table".into(),
+                ))
+            }
+            (_, Some(_)) => {
+                return Err(at(
+                    "observers",
+                    "[observers]",
+                    "an [observers] table needs kind = \"observers\"".into(),
+                ))
+            }
+            _ => None,
+        };
+        let hand = f.kind.as_deref() == Some("hand");
+        if let Some(k) = &f.kind {
+            if k != "observers" && k != "hand" {
+                return Err(at(
+                    "kind",
+                    "kind",
+                    format!("\"{k}\": use \"observers\", \"hand\" or leave it out"),
+                ));
+            }
+        }
+        let system_name = system
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("")
+            .to_owned();
+        Ok(Experiment {
+            path: path.to_path_buf(),
+            id,
+            title: f.title,
+            system,
+            system_name,
+            duration,
+            step,
+            component_steps,
+            kind: f.kind,
+            runs,
+            start,
+            stimuli,
+            record: f.record,
+            metrics,
+            plots: f.plot,
+            claims: f.claim,
+            observers,
+            hand,
+            settings,
+        })
+    }
+}

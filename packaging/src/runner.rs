@@ -1,0 +1,311 @@
+//! `smafmu run`: experiment files through the packaged FMUs with the general master,
+//! then CSVs, plots and a report. Every number in the report comes from these runs.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use cosim::evaluate::Row;
+use cosim::{simulate, Literal, Results, RunSpec, Shape, StartValue, Stimulus, System};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::experiment::Experiment;
+
+/// One run of an experiment.
+pub struct Run {
+    pub label: String,
+    pub results: Results,
+    pub rows: Vec<Row>,
+    pub wall_s: f64,
+}
+
+/// What one experiment produced.
+pub struct Outcome {
+    pub exp: Experiment,
+    pub runs: Vec<Run>,
+    /// Extra report text (built-in sections).
+    pub extra: String,
+    /// Files written for it (CSV, PNG), relative to the output folder.
+    pub files: Vec<String>,
+}
+
+/// The name of a run in file names: letters, digits, '-' and '_'.
+pub fn file_label(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// The label of a run from the controller kinds that actually ran.
+fn ran_kind(r: &Results) -> Option<String> {
+    let kinds: Vec<f64> = r
+        .names
+        .iter()
+        .zip(&r.cols)
+        .filter(|(n, _)| n.ends_with(".kind"))
+        .filter_map(|(_, c)| c.first().copied())
+        .collect();
+    let first = *kinds.first()?;
+    if kinds.iter().any(|&k| k != first) {
+        return Some("mixed controllers".into());
+    }
+    crate::experiment::CONTROLLER_KINDS
+        .get(first as usize)
+        .map(|s| s.to_string())
+}
+
+/// u = 0.2 - 0.2 cos(2 pi t / P) A at t_k, written as MODEL_SPEC 7.1 does (and as the
+/// nominal model uses it).
+pub fn excitation(period: f64, k: usize, ts: f64) -> f64 {
+    0.2 - 0.2 * (2.0 * std::f64::consts::PI * (k as f64 * ts) / period).cos()
+}
+
+/// The nominal model of §7.1 by RK4 with step Ts and u held, from [theta_0, 0, 0] (deg).
+pub fn nominal_model(theta0_deg: f64, u: &[f64], coef: [f64; 5], ts: f64) -> Vec<f64> {
+    let [a0, a1, a2, a3, gn] = coef;
+    let f = |x: [f64; 3], uk: f64| [x[1], x[2], a0 + a1 * x[0] + a2 * x[1] + a3 * x[2] + gn * uk];
+    let mut x = [theta0_deg, 0.0, 0.0];
+    let mut out = Vec::with_capacity(u.len());
+    for &uk in u {
+        out.push(x[0]);
+        let k1 = f(x, uk);
+        let k2 = f(std::array::from_fn(|i| x[i] + ts / 2.0 * k1[i]), uk);
+        let k3 = f(std::array::from_fn(|i| x[i] + ts / 2.0 * k2[i]), uk);
+        let k4 = f(std::array::from_fn(|i| x[i] + ts * k3[i]), uk);
+        x = std::array::from_fn(|i| x[i] + ts / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+    }
+    out
+}
+
+fn spec_of(exp: &Experiment, extra_start: &[StartValue]) -> RunSpec {
+    let mut start = exp.start.clone();
+    start.extend_from_slice(extra_start);
+    let mut record = exp.record.clone();
+    for m in &exp.metrics {
+        record.push(m.signal.clone());
+        if let Some(cosim::evaluate::Reference::Signal(s)) = &m.reference {
+            record.push(s.clone());
+        }
+    }
+    for s in &exp.stimuli {
+        record.push(s.target.clone());
+    }
+    if exp.hand {
+        record.extend(crate::hand::record());
+    }
+    for p in &exp.plots {
+        for panel in &p.panel {
+            record.extend(panel.signals.iter().cloned());
+            record.extend(panel.reference.iter().cloned());
+        }
+    }
+    RunSpec {
+        stop_time: Some(exp.duration),
+        step: exp.step,
+        start_values: start,
+        stimuli: exp.stimuli.clone(),
+        record,
+        component_steps: exp.component_steps.clone(),
+        work: None,
+    }
+}
+
+/// What every run records: the controllers' kind (for the label of what ran), every
+/// output of every component, then what the experiment names.
+fn record_list(sys: &System, named: &[String]) -> Result<Vec<String>, String> {
+    let mut record: Vec<String> = sys
+        .components_of(crate::systems::CONTROLLER)?
+        .iter()
+        .map(|c| format!("{c}.kind"))
+        .collect();
+    for c in &sys.components {
+        let md = cosim::system::model_description(&c.fmu)?;
+        for v in &md.model_variables.variables {
+            if v.causality.as_deref() == Some("output") {
+                record.push(format!("{}.{}", c.name, v.name));
+            }
+        }
+    }
+    record.extend(named.iter().cloned());
+    Ok(record)
+}
+
+fn run_one(sys: &System, exp: &Experiment, label: &str, mut spec: RunSpec) -> Result<Run, String> {
+    let t0 = Instant::now();
+    spec.record = record_list(sys, &spec.record)?;
+    spec.work = Some(sys.root.parent().unwrap_or(&sys.root).to_path_buf());
+    let results =
+        simulate(sys, &spec).map_err(|e| format!("{} ({label}): {e}", exp.path.display()))?;
+    let mut rows = Vec::new();
+    for m in &exp.metrics {
+        rows.extend(
+            m.evaluate(&results)
+                .map_err(|e| format!("{}: {e}", exp.path.display()))?,
+        );
+    }
+    let label = match (label.is_empty(), ran_kind(&results)) {
+        (true, Some(k)) => k,
+        (true, None) => "run".into(),
+        (false, _) => label.to_owned(),
+    };
+    Ok(Run {
+        label,
+        results,
+        rows,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Run every experiment, writing CSVs (and plots) into `out`.
+pub fn run_all(exps: Vec<Experiment>, out: &Path, plots: bool) -> Result<Vec<Outcome>, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    // FMUs and systems are unpacked inside the output folder, and removed after
+    let work = cosim::system::TempDir::new_in(Some(out), ".work")?;
+    let total: u64 = exps
+        .iter()
+        .map(|e| e.observers.as_ref().map_or(e.runs.len(), |o| o.0.len()) as u64)
+        .sum();
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template("  {msg:28} [{bar:30}] {pos}/{len} runs ({elapsed})")
+            .unwrap()
+            .progress_chars("=> "),
+    );
+    let mut outcomes = Vec::new();
+    for exp in exps {
+        bar.set_message(exp.id.clone());
+        let sys = System::load_in(&exp.system, Some(&work.0))
+            .map_err(|e| format!("{}: {e}", exp.path.display()))?;
+        let mut runs = Vec::new();
+        let mut extra = String::new();
+        if let Some((periods, per_run, nominal)) = exp.observers.clone() {
+            let ts = exp.step.unwrap_or(sma_physics::TS);
+            let mut table = Vec::new();
+            for p in periods {
+                let n = (per_run * p / ts).round() as usize;
+                let u: Vec<f64> = (0..=n).map(|k| excitation(p, k, ts)).collect();
+                let stim = |target: &str| Stimulus::new(target, Shape::Samples(u.clone()), None);
+                let mut spec = spec_of(&exp, &[]);
+                spec.stop_time = Some(n as f64 * ts);
+                spec.stimuli = vec![
+                    stim("plant.current"),
+                    stim("vgeso.current_applied"),
+                    stim("leso.current_applied"),
+                ];
+                spec.record.extend(
+                    [
+                        "plant.current",
+                        "plant.theta",
+                        "plant.T_wire",
+                        "plant.R_m",
+                        "vgeso.theta1_hat",
+                        "leso.theta1_hat",
+                    ]
+                    .map(String::from),
+                );
+                let mut run = run_one(&sys, &exp, &format!("P{p}"), spec)?;
+                let th: Vec<f64> = run
+                    .results
+                    .need("plant.theta")?
+                    .iter()
+                    .map(|x| x.to_degrees())
+                    .collect();
+                let nom = nominal_model(th[0], &u, nominal, ts);
+                let rm = |c: &str| -> Result<f64, String> {
+                    let est: Vec<f64> = run
+                        .results
+                        .need(c)?
+                        .iter()
+                        .map(|x| x.to_degrees())
+                        .collect();
+                    Ok(cosim::metrics::rmse(&est, &th, 0..th.len()))
+                };
+                let vals = [
+                    cosim::metrics::rmse(&nom, &th, 0..th.len()),
+                    rm("vgeso.theta1_hat")?,
+                    rm("leso.theta1_hat")?,
+                ];
+                table.push((p, vals));
+                run.results.names.push("nominal_model_theta".into());
+                run.results
+                    .units
+                    .push((Some("rad".into()), Some("deg".into())));
+                run.results
+                    .cols
+                    .push(nom.iter().map(|x| x.to_radians()).collect());
+                runs.push(run);
+                bar.inc(1);
+            }
+            extra = crate::report::observer_table(&table);
+        } else {
+            for (label, start, kind) in &exp.runs {
+                let mut start = start.clone();
+                if let Some(k) = kind {
+                    for c in sys.components_of(crate::systems::CONTROLLER)? {
+                        start.push(StartValue::new(
+                            &format!("{c}.kind"),
+                            Literal::Integer(*k),
+                            None,
+                        ));
+                    }
+                }
+                let spec = spec_of(&exp, &start);
+                runs.push(run_one(&sys, &exp, label, spec)?);
+                bar.inc(1);
+            }
+        }
+        let mut files = Vec::new();
+        for r in &runs {
+            let name = format!("{}_{}.csv", exp.id, file_label(&r.label));
+            let path = out.join(&name);
+            std::fs::write(&path, r.results.to_csv())
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            files.push(name);
+        }
+        if plots {
+            files.extend(crate::plots::experiment(out, &exp, &runs)?);
+        }
+        if exp.hand {
+            let (text, pngs) = crate::hand::section(out, &exp, &runs, plots)?;
+            extra.push_str(&text);
+            files.extend(pngs);
+        }
+        outcomes.push(Outcome {
+            exp,
+            runs,
+            extra,
+            files,
+        });
+    }
+    bar.finish_and_clear();
+    Ok(outcomes)
+}
+
+/// Experiment files from paths: files as given, directories' *.toml sorted by name.
+pub fn collect(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut v: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| format!("{}: {e}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+                .collect();
+            v.sort();
+            if v.is_empty() {
+                return Err(format!("{}: no experiment files (*.toml)", p.display()));
+            }
+            out.extend(v);
+        } else if p.is_file() {
+            out.push(p.clone());
+        } else {
+            return Err(format!("{}: no such file or directory", p.display()));
+        }
+    }
+    Ok(out)
+}

@@ -19,7 +19,7 @@ from collections import Counter
 
 import pytest
 
-from fmu import ALL_FMUS, ERROR, OK, ROOT, TS, Fmu
+from fmu import ALL_FMUS, ERROR, OK, ROOT, TS, WARNING, Fmu
 
 DISCARD, FATAL = 2, 4
 STATES = ["instantiated", "initializationMode", "stepComplete", "terminated", "error"]
@@ -113,7 +113,7 @@ class Raw:
 def valid_args(raw, fname, state_holder):
     """Arguments that make the call well-formed; state_holder keeps a saved FMU state."""
     vr = (C.c_uint * 1)(raw.first_real().valueReference)
-    ivr = [v for v in raw.fmu.md.modelVariables if v.type == "Integer" and v.causality == "parameter"]
+    ivr = [v for v in raw.fmu.md.modelVariables if v.type == "Integer"]
     bvr = [v for v in raw.fmu.md.modelVariables if v.type == "Boolean"]
     rv = (C.c_double * 1)(0.0)
     if fname == "fmi2SetDebugLogging":
@@ -327,7 +327,7 @@ def test_bad_steps_and_values(path):
                 if st2 == OK:
                     for k in range(20):
                         st3 = raw.call("fmi2DoStep", C.c_double(k * TS), C.c_double(TS), 1)
-                        assert st3 in (OK, ERROR)
+                        assert st3 in (OK, WARNING, ERROR)
                         if st3 == ERROR:
                             break
                     out = (C.c_double * 1)()

@@ -10,12 +10,19 @@ import sys
 import numpy as np
 import pytest
 
-from cosim import run_scenario, sinusoid
+from cosim import DIST, KINDS, Master
 from fmu import CONTROLLER, ERROR, OK, TS, Fmu, deg, rad
 
 HERE = pathlib.Path(__file__).parent
 KIND = {"ANFTSMC": 0, "ESMC": 1}
 OUT = ["current", "u_raw", "s", "theta1_hat", "theta2_hat", "theta3_hat", "theta4_hat"]
+
+
+def sinusoid(k):
+    """The Exp. d reference and its analytic derivatives at t_k (deg units)."""
+    a, w, t = 7.5, 2.0 * math.pi / 25.0, k * TS
+    return (a * math.cos(w * t) + 12.5, -a * w * math.sin(w * t), -a * w * w * math.cos(w * t),
+            a * w * w * w * math.sin(w * t))
 
 
 def scripted(mode, k):
@@ -231,9 +238,11 @@ def test_refused_parameters_name_the_rule():
 
 @pytest.mark.parametrize("kind", ["ANFTSMC", "ESMC"])
 def test_closed_loop_tracks_20_deg_within_1_deg_after_15_s(kind):
-    res = run_scenario({"reference": {"kind": "constant", "deg": 20.0}, "duration_s": 20.0}, kind)
-    late = res[res["time"] >= 15.0]
-    err = np.max(np.abs(late["theta_deg"] - 20.0))
+    res = Master(DIST / "SmaFingerLoop.ssp").run(20.0, [("controller.kind", KINDS[kind], None)], [],
+                                                ["plant.theta", "controller.current"])
+    late = np.degrees(res["plant.theta"][3000:])
+    err = np.max(np.abs(late - 20.0))
     print(f"{kind}: max |theta - 20 deg| over 15-20 s = {err:.4f} deg")
     assert err < 1.0
-    assert np.all(np.isfinite(res["current_A"])) and res["current_A"].min() >= 0 and res["current_A"].max() <= 0.4
+    u = res["controller.current"]
+    assert np.all(np.isfinite(u)) and u.min() >= 0 and u.max() <= 0.4

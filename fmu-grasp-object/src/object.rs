@@ -193,9 +193,9 @@ impl Contact {
                 let dd = d * self.distance_scale;
                 if rho >= dd || rho.is_nan() || dd.is_nan() {
                     return Err(format!(
-                        "object{o} and finger {f} ({name}): the radius ({rho} m with radius_scale) must be below \
-                         the distance of its centre from the joint ({dd} m with distance_scale), or the joint would \
-                         be inside the object"
+                        "object{o}_radius = {} m (x radius_scale = {rho} m) must be below object{o}_distance_{f} = \
+                         {d} m (x distance_scale = {dd} m): otherwise the {name} joint would be inside the object",
+                        s.radius
                     ));
                 }
             }

@@ -80,7 +80,7 @@ fn parameter_rules_name_what_is_wrong() {
     m.shapes[0].radius = 0.06;
     let e = m.validate().unwrap_err();
     assert!(
-        e.contains("object1") && e.contains("must be below the distance"),
+        e.contains("object1_radius = 0.06") && e.contains("must be below object1_distance_1"),
         "{e}"
     );
     let mut m = ok;

@@ -105,11 +105,7 @@ pub fn to_display(unit: &str, display: &str) -> Result<fn(f64) -> f64, String> {
 type Conv = fn(f64) -> f64;
 
 /// The unit `signal` is reported in and the conversion to it.
-fn unit_of(
-    r: &Results,
-    signal: &str,
-    want: Option<&str>,
-) -> Result<(String, Conv), String> {
+fn unit_of(r: &Results, signal: &str, want: Option<&str>) -> Result<(String, Conv), String> {
     let i = r
         .names
         .iter()

@@ -11,7 +11,7 @@ pub mod ssp;
 pub mod stimulus;
 pub mod system;
 
-pub use master::{simulate, RunSpec, StartValue};
+pub use master::{simulate, RunSpec, Simulation, StartValue};
 pub use results::Results;
 pub use ssp::Literal;
 pub use stimulus::{Shape, Stimulus};

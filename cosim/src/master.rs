@@ -183,6 +183,23 @@ enum Src {
     Stim(usize),
 }
 
+impl Comp {
+    /// Forget the previous run's wiring (the instance itself is reset separately).
+    fn clear(&mut self) {
+        self.every = 1;
+        self.h = 0.0;
+        self.link_r = Default::default();
+        self.link_i = Default::default();
+        self.link_b = Default::default();
+        self.in_r = Default::default();
+        self.in_i = Default::default();
+        self.in_b = Default::default();
+        self.rec_r = Default::default();
+        self.rec_i = Default::default();
+        self.rec_b = Default::default();
+    }
+}
+
 fn new_comp(slave: Slave, vars: Rc<HashMap<String, VarInfo>>) -> Comp {
     Comp {
         slave,
@@ -240,113 +257,149 @@ fn set_literal(
     r.map_err(|e| format!("{origin}: {e}"))
 }
 
-/// Run `spec` on `system` and return what was recorded.
+/// Run `spec` on `system` and return what was recorded (loads the FMUs for this run).
 pub fn simulate(system: &System, spec: &RunSpec) -> Result<Results, String> {
-    let work = TempDir::new_in(spec.work.as_deref(), "fmus")?;
-    // one loaded library per FMU file
-    let mut fmus: HashMap<PathBuf, (Rc<Fmu>, Vars)> = HashMap::new();
-    let mut comps: Vec<Comp> = Vec::new();
-    for (i, c) in system.components.iter().enumerate() {
-        let (fmu, vars) = match fmus.get(&c.fmu) {
-            Some(x) => x.clone(),
-            None => {
-                let f = Fmu::load(&c.fmu, &work.0.join(format!("fmu{i}")))
-                    .map_err(|e| format!("ssd:Component \"{}\": {e}", c.name))?;
-                let v = Rc::new(vars_of(&f));
-                fmus.insert(c.fmu.clone(), (f.clone(), v.clone()));
-                (f, v)
-            }
-        };
-        for (name, kind, ty) in &c.connectors {
-            let Some(v) = vars.get(name) else {
-                return Err(format!(
+    Simulation::new(system, spec.work.as_deref())?.run(spec)
+}
+
+/// A system with its FMUs loaded and instantiated once, for many runs (each run after
+/// the first resets every instance with fmi2Reset): what a sweep's worker keeps.
+pub struct Simulation<'s> {
+    system: &'s System,
+    // drop order: the instances, then their libraries, then the unpacked files
+    comps: Vec<Comp>,
+    _fmus: HashMap<PathBuf, (Rc<Fmu>, Vars)>,
+    _work: TempDir,
+    runs: usize,
+}
+
+impl<'s> Simulation<'s> {
+    pub fn new(system: &'s System, work: Option<&std::path::Path>) -> Result<Self, String> {
+        let work = TempDir::new_in(work, "fmus")?;
+        // one loaded library per FMU file
+        let mut fmus: HashMap<PathBuf, (Rc<Fmu>, Vars)> = HashMap::new();
+        let mut comps: Vec<Comp> = Vec::new();
+        for (i, c) in system.components.iter().enumerate() {
+            let (fmu, vars) = match fmus.get(&c.fmu) {
+                Some(x) => x.clone(),
+                None => {
+                    let f = Fmu::load(&c.fmu, &work.0.join(format!("fmu{i}")))
+                        .map_err(|e| format!("ssd:Component \"{}\": {e}", c.name))?;
+                    let v = Rc::new(vars_of(&f));
+                    fmus.insert(c.fmu.clone(), (f.clone(), v.clone()));
+                    (f, v)
+                }
+            };
+            for (name, kind, ty) in &c.connectors {
+                let Some(v) = vars.get(name) else {
+                    return Err(format!(
                     "ssd:Component \"{}\": ssd:Connector \"{name}\": {} has no variable \"{name}\"",
                     c.name, fmu.md.model_name
                 ));
-            };
-            if kind != &v.causality {
-                return Err(format!(
+                };
+                if kind != &v.causality {
+                    return Err(format!(
                     "ssd:Component \"{}\": ssd:Connector \"{name}\" has kind \"{kind}\", but the FMU's variable is a {}",
                     c.name, v.causality
                 ));
-            }
-            if let Some(t) = ty {
-                if *t != v.ty.name() {
-                    return Err(format!(
+                }
+                if let Some(t) = ty {
+                    if *t != v.ty.name() {
+                        return Err(format!(
                         "ssd:Component \"{}\": ssd:Connector \"{name}\" is declared {t}, but the FMU's variable is {}",
                         c.name,
                         v.ty.name()
                     ));
+                    }
                 }
             }
+            comps.push(new_comp(Slave::new(&fmu, &c.name)?, vars));
         }
-        comps.push(new_comp(Slave::new(&fmu, &c.name)?, vars));
+        Ok(Simulation {
+            system,
+            comps,
+            _fmus: fmus,
+            _work: work,
+            runs: 0,
+        })
     }
-    let index: HashMap<&str, usize> = system
-        .components
-        .iter()
-        .enumerate()
-        .map(|(i, c)| (c.name.as_str(), i))
-        .collect();
-    let lookup =
-        |comps: &[Comp], path: &str, what: &str| -> Result<(usize, String, VarInfo), String> {
-            let Some((c, v)) = path.split_once('.') else {
-                return Err(format!("{what} \"{path}\": name it component.variable"));
-            };
-            let Some(&ci) = index.get(c) else {
-                return Err(format!(
-                    "{what} \"{path}\": the system has no component \"{c}\""
-                ));
-            };
-            let Some(info) = comps[ci].vars.get(v) else {
-                return Err(format!(
-                    "{what} \"{path}\": {} has no variable \"{v}\"",
-                    comps[ci].slave.fmu.md.model_name
-                ));
-            };
-            Ok((ci, v.to_owned(), info.clone()))
-        };
-    // every component.variable the patterns match
-    let expand = |comps: &[Comp], pattern: &str, what: &str| -> Result<Vec<String>, String> {
-        if !pattern.contains('*') {
-            lookup(comps, pattern, what)?;
-            return Ok(vec![pattern.to_owned()]);
-        }
-        let mut out = Vec::new();
-        for (i, c) in system.components.iter().enumerate() {
-            let mut names: Vec<&String> = comps[i].vars.keys().collect();
-            names.sort();
-            for v in names {
-                let full = format!("{}.{v}", c.name);
-                if glob(pattern, &full) {
-                    out.push(full);
-                }
+
+    /// One run of `spec`.
+    pub fn run(&mut self, spec: &RunSpec) -> Result<Results, String> {
+        let system = self.system;
+        if self.runs > 0 {
+            for c in self.comps.iter_mut() {
+                c.slave.reset()?;
+                c.clear();
             }
         }
-        if out.is_empty() {
-            return Err(format!(
-                "{what} \"{pattern}\" matches no variable of the system"
-            ));
-        }
-        Ok(out)
-    };
+        self.runs += 1;
+        let comps = &mut self.comps;
+        let index: HashMap<&str, usize> = system
+            .components
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (c.name.as_str(), i))
+            .collect();
+        let lookup =
+            |comps: &[Comp], path: &str, what: &str| -> Result<(usize, String, VarInfo), String> {
+                let Some((c, v)) = path.split_once('.') else {
+                    return Err(format!("{what} \"{path}\": name it component.variable"));
+                };
+                let Some(&ci) = index.get(c) else {
+                    return Err(format!(
+                        "{what} \"{path}\": the system has no component \"{c}\""
+                    ));
+                };
+                let Some(info) = comps[ci].vars.get(v) else {
+                    return Err(format!(
+                        "{what} \"{path}\": {} has no variable \"{v}\"",
+                        comps[ci].slave.fmu.md.model_name
+                    ));
+                };
+                Ok((ci, v.to_owned(), info.clone()))
+            };
+        // every component.variable the patterns match
+        let expand = |comps: &[Comp], pattern: &str, what: &str| -> Result<Vec<String>, String> {
+            if !pattern.contains('*') {
+                lookup(comps, pattern, what)?;
+                return Ok(vec![pattern.to_owned()]);
+            }
+            let mut out = Vec::new();
+            for (i, c) in system.components.iter().enumerate() {
+                let mut names: Vec<&String> = comps[i].vars.keys().collect();
+                names.sort();
+                for v in names {
+                    let full = format!("{}.{v}", c.name);
+                    if glob(pattern, &full) {
+                        out.push(full);
+                    }
+                }
+            }
+            if out.is_empty() {
+                return Err(format!(
+                    "{what} \"{pattern}\" matches no variable of the system"
+                ));
+            }
+            Ok(out)
+        };
 
-    // Steps.
-    let base = match spec.step.or(system.base_step) {
-        Some(h) => h,
-        None => {
-            let hs: Vec<f64> = comps
-                .iter()
-                .filter_map(|c| {
-                    c.slave
-                        .fmu
-                        .md
-                        .default_experiment
-                        .as_ref()
-                        .and_then(|d| d.step_size)
-                })
-                .collect();
-            match hs.first() {
+        // Steps.
+        let base = match spec.step.or(system.base_step) {
+            Some(h) => h,
+            None => {
+                let hs: Vec<f64> = comps
+                    .iter()
+                    .filter_map(|c| {
+                        c.slave
+                            .fmu
+                            .md
+                            .default_experiment
+                            .as_ref()
+                            .and_then(|d| d.step_size)
+                    })
+                    .collect();
+                match hs.first() {
                 Some(&h) if hs.len() == comps.len() && hs.iter().all(|&x| x == h) => h,
                 _ => {
                     return Err(
@@ -356,470 +409,469 @@ pub fn simulate(system: &System, spec: &RunSpec) -> Result<Results, String> {
                     )
                 }
             }
-        }
-    };
-    if !(base.is_finite() && base > 0.0) {
-        return Err(format!("the base step {base} s must be finite and > 0"));
-    }
-    for (i, c) in system.components.iter().enumerate() {
-        let mut h = c.step_hint.unwrap_or(base);
-        for (pat, hs) in &spec.component_steps {
-            if glob(pat, &c.name) {
-                h = *hs;
             }
+        };
+        if !(base.is_finite() && base > 0.0) {
+            return Err(format!("the base step {base} s must be finite and > 0"));
         }
-        let Some(m) = multiple(h, base) else {
-            return Err(format!(
+        for (i, c) in system.components.iter().enumerate() {
+            let mut h = c.step_hint.unwrap_or(base);
+            for (pat, hs) in &spec.component_steps {
+                if glob(pat, &c.name) {
+                    h = *hs;
+                }
+            }
+            let Some(m) = multiple(h, base) else {
+                return Err(format!(
                 "ssd:Component \"{}\": its step {h} s is not a whole multiple of the base step {base} s",
                 c.name
             ));
+            };
+            comps[i].every = m;
+            comps[i].h = m as f64 * base;
+        }
+        let stop = spec
+            .stop_time
+            .or(system.stop_time)
+            .ok_or("no stop time: the system's DefaultExperiment gives none, so the run must")?;
+        let n = match (stop - system.start_time) / base {
+            x if x.is_finite() && x >= 0.0 && (x - x.round()).abs() <= 1e-9 * x.max(1.0) => {
+                x.round() as usize
+            }
+            _ => {
+                return Err(format!(
+                    "the run from {} s to {stop} s is not a whole number of base steps of {base} s",
+                    system.start_time
+                ))
+            }
         };
-        comps[i].every = m;
-        comps[i].h = m as f64 * base;
-    }
-    let stop = spec
-        .stop_time
-        .or(system.stop_time)
-        .ok_or("no stop time: the system's DefaultExperiment gives none, so the run must")?;
-    let n = match (stop - system.start_time) / base {
-        x if x.is_finite() && x >= 0.0 && (x - x.round()).abs() <= 1e-9 * x.max(1.0) => {
-            x.round() as usize
-        }
-        _ => {
-            return Err(format!(
-                "the run from {} s to {stop} s is not a whole number of base steps of {base} s",
-                system.start_time
-            ))
-        }
-    };
 
-    // Connections: output -> input, same type, one source per input.
-    let mut sources: HashMap<(usize, String), String> = HashMap::new();
-    struct Link {
-        from: (usize, Ty, usize),
-        to: (usize, VarInfo),
-    }
-    let mut links: Vec<Link> = Vec::new();
-    for c in &system.connections {
-        let what = format!(
-            "ssd:Connection {}.{} -> {}.{}",
-            c.from.0, c.from.1, c.to.0, c.to.1
-        );
-        let (a, _, va) = lookup(&comps, &format!("{}.{}", c.from.0, c.from.1), &what)?;
-        let (b, _, vb) = lookup(&comps, &format!("{}.{}", c.to.0, c.to.1), &what)?;
-        if va.causality != "output" {
-            return Err(format!(
-                "{what}: {}.{} is a {}, not an output",
-                c.from.0, c.from.1, va.causality
-            ));
+        // Connections: output -> input, same type, one source per input.
+        let mut sources: HashMap<(usize, String), String> = HashMap::new();
+        struct Link {
+            from: (usize, Ty, usize),
+            to: (usize, VarInfo),
         }
-        if vb.causality != "input" {
-            return Err(format!(
-                "{what}: {}.{} is a {}, not an input",
-                c.to.0, c.to.1, vb.causality
-            ));
-        }
-        if va.ty != vb.ty {
-            return Err(format!(
-                "{what}: the types differ ({} is {}, {} is {})",
-                c.from.1,
-                va.ty.name(),
-                c.to.1,
-                vb.ty.name()
-            ));
-        }
-        let src = format!("{}.{}", c.from.0, c.from.1);
-        if let Some(other) = sources.insert((b, c.to.1.clone()), src.clone()) {
-            return Err(format!(
-                "{what}: the input {}.{} has two sources ({other} and {src})",
-                c.to.0, c.to.1
-            ));
-        }
-        let k = match va.ty {
-            Ty::Real => slot(&mut comps[a].link_r, va.vr, 0.0),
-            Ty::Integer => slot(&mut comps[a].link_i, va.vr, 0),
-            Ty::Boolean => slot(&mut comps[a].link_b, va.vr, 0),
-        };
-        links.push(Link {
-            from: (a, va.ty, k),
-            to: (b, vb),
-        });
-    }
-    for l in &links {
-        let (b, v) = (l.to.0, &l.to.1);
-        let src = Src::Out(l.from.0, l.from.2);
-        match v.ty {
-            Ty::Real => {
-                comps[b].in_r.0.push(v.vr);
-                comps[b].in_r.1.push(src);
-                comps[b].in_r.2.push(0.0);
+        let mut links: Vec<Link> = Vec::new();
+        for c in &system.connections {
+            let what = format!(
+                "ssd:Connection {}.{} -> {}.{}",
+                c.from.0, c.from.1, c.to.0, c.to.1
+            );
+            let (a, _, va) = lookup(comps, &format!("{}.{}", c.from.0, c.from.1), &what)?;
+            let (b, _, vb) = lookup(comps, &format!("{}.{}", c.to.0, c.to.1), &what)?;
+            if va.causality != "output" {
+                return Err(format!(
+                    "{what}: {}.{} is a {}, not an output",
+                    c.from.0, c.from.1, va.causality
+                ));
             }
-            Ty::Integer => {
-                comps[b].in_i.0.push(v.vr);
-                comps[b].in_i.1.push(src);
-                comps[b].in_i.2.push(0);
+            if vb.causality != "input" {
+                return Err(format!(
+                    "{what}: {}.{} is a {}, not an input",
+                    c.to.0, c.to.1, vb.causality
+                ));
             }
-            Ty::Boolean => {
-                comps[b].in_b.0.push(v.vr);
-                comps[b].in_b.1.push(src);
-                comps[b].in_b.2.push(0);
+            if va.ty != vb.ty {
+                return Err(format!(
+                    "{what}: the types differ ({} is {}, {} is {})",
+                    c.from.1,
+                    va.ty.name(),
+                    c.to.1,
+                    vb.ty.name()
+                ));
             }
-        }
-    }
-
-    // Stimuli: unconnected inputs or tunable parameters.
-    // (component, target variable, unit conversion)
-    let mut stims: Vec<(usize, VarInfo, Conv)> = Vec::new();
-    for (si, s) in spec.stimuli.iter().enumerate() {
-        let what = format!("stimulus {}", s.target);
-        s.shape.check().map_err(|e| format!("{what}: {e}"))?;
-        let (ci, var, v) = lookup(&comps, &s.target, "stimulus")?;
-        let settable_in_run =
-            v.causality == "input" || (v.causality == "parameter" && v.variability == "tunable");
-        if !settable_in_run {
-            return Err(format!(
-                "{what}: {} is a {} {}; a stimulus drives an input or a tunable parameter",
-                var, v.variability, v.causality
-            ));
-        }
-        if let Some(src) = sources.get(&(ci, var.clone())) {
-            return Err(format!(
-                "{what}: the input has two sources (the connection from {src} and this stimulus)"
-            ));
-        }
-        if spec.stimuli[..si].iter().any(|o| o.target == s.target) {
-            return Err(format!("{what}: the input has two stimuli"));
-        }
-        let conv = match &s.unit {
-            Some(u) => to_si(u, v.unit.as_deref()).map_err(|e| format!("{what}: {e}"))?,
-            None => |x| x,
-        };
-        if v.ty != Ty::Real && s.unit.is_some() {
-            return Err(format!("{what}: an {} input takes no unit", v.ty.name()));
-        }
-        let src = Src::Stim(stims.len());
-        match v.ty {
-            Ty::Real => {
-                comps[ci].in_r.0.push(v.vr);
-                comps[ci].in_r.1.push(src);
-                comps[ci].in_r.2.push(0.0);
+            let src = format!("{}.{}", c.from.0, c.from.1);
+            if let Some(other) = sources.insert((b, c.to.1.clone()), src.clone()) {
+                return Err(format!(
+                    "{what}: the input {}.{} has two sources ({other} and {src})",
+                    c.to.0, c.to.1
+                ));
             }
-            Ty::Integer => {
-                comps[ci].in_i.0.push(v.vr);
-                comps[ci].in_i.1.push(src);
-                comps[ci].in_i.2.push(0);
-            }
-            Ty::Boolean => {
-                comps[ci].in_b.0.push(v.vr);
-                comps[ci].in_b.1.push(src);
-                comps[ci].in_b.2.push(0);
-            }
+            let k = match va.ty {
+                Ty::Real => slot(&mut comps[a].link_r, va.vr, 0.0),
+                Ty::Integer => slot(&mut comps[a].link_i, va.vr, 0),
+                Ty::Boolean => slot(&mut comps[a].link_b, va.vr, 0),
+            };
+            links.push(Link {
+                from: (a, va.ty, k),
+                to: (b, vb),
+            });
         }
-        stims.push((ci, v, conv));
-    }
-    let stim_value = |si: usize, k: usize, t: f64| -> f64 {
-        let s = &spec.stimuli[si];
-        (stims[si].2)(s.shape.value(k, t))
-    };
-    let check_int = |si: usize, x: f64| -> Result<c_int, String> {
-        if x.fract() == 0.0 && x.abs() < 2f64.powi(31) {
-            Ok(x as c_int)
-        } else {
-            Err(format!(
-                "stimulus {}: {x} is not an integer (the input is {})",
-                spec.stimuli[si].target,
-                stims[si].1.ty.name()
-            ))
-        }
-    };
-
-    // Recording.
-    let mut names = vec!["time".to_string()];
-    let mut units = vec![(Some("s".to_string()), None)];
-    let patterns: Vec<String> = if spec.record.is_empty() {
-        let mut v = Vec::new();
-        for (i, c) in system.components.iter().enumerate() {
-            let mut outs: Vec<(&String, &VarInfo)> = comps[i]
-                .vars
-                .iter()
-                .filter(|(_, v)| v.causality == "output")
-                .collect();
-            outs.sort_by_key(|(_, v)| v.vr);
-            v.extend(outs.iter().map(|(n, _)| format!("{}.{n}", c.name)));
-        }
-        v
-    } else {
-        spec.record.clone()
-    };
-    for p in &patterns {
-        for full in expand(&comps, p, "record")? {
-            if names.contains(&full) {
-                continue;
-            }
-            let (ci, _, v) = lookup(&comps, &full, "record")?;
-            let col = names.len();
-            names.push(full);
-            units.push((v.unit.clone(), v.display.clone()));
+        for l in &links {
+            let (b, v) = (l.to.0, &l.to.1);
+            let src = Src::Out(l.from.0, l.from.2);
             match v.ty {
                 Ty::Real => {
-                    comps[ci].rec_r.0.push(v.vr);
-                    comps[ci].rec_r.1.push(0.0);
-                    comps[ci].rec_r.2.push(col);
+                    comps[b].in_r.0.push(v.vr);
+                    comps[b].in_r.1.push(src);
+                    comps[b].in_r.2.push(0.0);
                 }
                 Ty::Integer => {
-                    comps[ci].rec_i.0.push(v.vr);
-                    comps[ci].rec_i.1.push(0);
-                    comps[ci].rec_i.2.push(col);
+                    comps[b].in_i.0.push(v.vr);
+                    comps[b].in_i.1.push(src);
+                    comps[b].in_i.2.push(0);
                 }
                 Ty::Boolean => {
-                    comps[ci].rec_b.0.push(v.vr);
-                    comps[ci].rec_b.1.push(0);
-                    comps[ci].rec_b.2.push(col);
+                    comps[b].in_b.0.push(v.vr);
+                    comps[b].in_b.1.push(src);
+                    comps[b].in_b.2.push(0);
                 }
             }
         }
-    }
-    let mut cols: Vec<Vec<f64>> = (0..names.len())
-        .map(|_| Vec::with_capacity(n + 1))
-        .collect();
 
-    // Initialization.
-    let t0 = system.start_time;
-    for c in comps.iter_mut() {
-        c.slave.setup(t0)?;
-        c.slave.enter_init()?;
-    }
-    for b in &system.bindings {
-        let ci = index[b.component.as_str()];
-        let Some(v) = comps[ci].vars.get(&b.variable).cloned() else {
-            return Err(format!(
-                "{}: {} has no variable \"{}\"",
-                b.origin, comps[ci].slave.fmu.md.model_name, b.variable
+        // Stimuli: unconnected inputs or tunable parameters.
+        // (component, target variable, unit conversion)
+        let mut stims: Vec<(usize, VarInfo, Conv)> = Vec::new();
+        for (si, s) in spec.stimuli.iter().enumerate() {
+            let what = format!("stimulus {}", s.target);
+            s.shape.check().map_err(|e| format!("{what}: {e}"))?;
+            let (ci, var, v) = lookup(comps, &s.target, "stimulus")?;
+            let settable_in_run = v.causality == "input"
+                || (v.causality == "parameter" && v.variability == "tunable");
+            if !settable_in_run {
+                return Err(format!(
+                    "{what}: {} is a {} {}; a stimulus drives an input or a tunable parameter",
+                    var, v.variability, v.causality
+                ));
+            }
+            if let Some(src) = sources.get(&(ci, var.clone())) {
+                return Err(format!(
+                "{what}: the input has two sources (the connection from {src} and this stimulus)"
             ));
-        };
-        set_literal(&mut comps[ci].slave, &b.variable, &v, &b.value, &b.origin)?;
-    }
-    for sv in &spec.start_values {
-        for full in expand(&comps, &sv.target, "start value")? {
-            let (ci, var, v) = lookup(&comps, &full, "start value")?;
-            let lit = match (&sv.unit, &sv.value) {
-                (None, l) => l.clone(),
-                (Some(u), Literal::Real(x)) if v.ty == Ty::Real => {
-                    Literal::Real(to_si(u, v.unit.as_deref())
-                        .map_err(|e| format!("start value {full}: {e}"))?(
-                        *x
-                    ))
-                }
-                (Some(u), Literal::Integer(i)) if v.ty == Ty::Real => {
-                    Literal::Real(to_si(u, v.unit.as_deref())
-                        .map_err(|e| format!("start value {full}: {e}"))?(
-                        *i as f64
-                    ))
-                }
-                (Some(u), _) => {
-                    return Err(format!(
-                        "start value {full}: a unit (\"{u}\") is given, but the variable is {}",
-                        v.ty.name()
-                    ))
-                }
+            }
+            if spec.stimuli[..si].iter().any(|o| o.target == s.target) {
+                return Err(format!("{what}: the input has two stimuli"));
+            }
+            let conv = match &s.unit {
+                Some(u) => to_si(u, v.unit.as_deref()).map_err(|e| format!("{what}: {e}"))?,
+                None => |x| x,
             };
-            set_literal(&mut comps[ci].slave, &var, &v, &lit, "start value")?;
-        }
-    }
-    let mut stim_vals: Vec<f64> = (0..stims.len()).map(|si| stim_value(si, 0, t0)).collect();
-    for (si, (ci, v, _)) in stims.iter().enumerate() {
-        let x = stim_vals[si];
-        let c = &mut comps[*ci].slave;
-        match v.ty {
-            Ty::Real => c.set_reals(&[v.vr], &[x])?,
-            Ty::Integer => c.set_integers(&[v.vr], &[check_int(si, x)?])?,
-            Ty::Boolean => c.set_booleans(&[v.vr], &[(x != 0.0) as c_int])?,
-        }
-    }
-    // Settle the connections: each pass moves values one hop; stop when nothing changes.
-    let mut last: Vec<Option<u64>> = vec![None; links.len()];
-    let mut settled = links.is_empty();
-    for _ in 0..=comps.len() + 1 {
-        let mut changed = false;
-        for (li, l) in links.iter().enumerate() {
-            let (a, ty, _) = l.from;
-            let src_vr = match ty {
-                Ty::Real => comps[a].link_r.0[l.from.2],
-                Ty::Integer => comps[a].link_i.0[l.from.2],
-                Ty::Boolean => comps[a].link_b.0[l.from.2],
-            };
-            let bits = match ty {
+            if v.ty != Ty::Real && s.unit.is_some() {
+                return Err(format!("{what}: an {} input takes no unit", v.ty.name()));
+            }
+            let src = Src::Stim(stims.len());
+            match v.ty {
                 Ty::Real => {
-                    let mut x = [0.0];
-                    comps[a].slave.get_reals(&[src_vr], &mut x)?;
-                    x[0].to_bits()
+                    comps[ci].in_r.0.push(v.vr);
+                    comps[ci].in_r.1.push(src);
+                    comps[ci].in_r.2.push(0.0);
                 }
                 Ty::Integer => {
-                    let mut x = [0];
-                    comps[a].slave.get_integers(&[src_vr], &mut x)?;
-                    x[0] as u64
+                    comps[ci].in_i.0.push(v.vr);
+                    comps[ci].in_i.1.push(src);
+                    comps[ci].in_i.2.push(0);
                 }
                 Ty::Boolean => {
-                    let mut x = [0];
-                    comps[a].slave.get_booleans(&[src_vr], &mut x)?;
-                    (x[0] != 0) as u64
+                    comps[ci].in_b.0.push(v.vr);
+                    comps[ci].in_b.1.push(src);
+                    comps[ci].in_b.2.push(0);
                 }
+            }
+            stims.push((ci, v, conv));
+        }
+        let stim_value = |si: usize, k: usize, t: f64| -> f64 {
+            let s = &spec.stimuli[si];
+            (stims[si].2)(s.shape.value(k, t))
+        };
+        let check_int = |si: usize, x: f64| -> Result<c_int, String> {
+            if x.fract() == 0.0 && x.abs() < 2f64.powi(31) {
+                Ok(x as c_int)
+            } else {
+                Err(format!(
+                    "stimulus {}: {x} is not an integer (the input is {})",
+                    spec.stimuli[si].target,
+                    stims[si].1.ty.name()
+                ))
+            }
+        };
+
+        // Recording.
+        let mut names = vec!["time".to_string()];
+        let mut units = vec![(Some("s".to_string()), None)];
+        let patterns: Vec<String> = if spec.record.is_empty() {
+            let mut v = Vec::new();
+            for (i, c) in system.components.iter().enumerate() {
+                let mut outs: Vec<(&String, &VarInfo)> = comps[i]
+                    .vars
+                    .iter()
+                    .filter(|(_, v)| v.causality == "output")
+                    .collect();
+                outs.sort_by_key(|(_, v)| v.vr);
+                v.extend(outs.iter().map(|(n, _)| format!("{}.{n}", c.name)));
+            }
+            v
+        } else {
+            spec.record.clone()
+        };
+        for p in &patterns {
+            for full in expand(comps, p, "record")? {
+                if names.contains(&full) {
+                    continue;
+                }
+                let (ci, _, v) = lookup(comps, &full, "record")?;
+                let col = names.len();
+                names.push(full);
+                units.push((v.unit.clone(), v.display.clone()));
+                match v.ty {
+                    Ty::Real => {
+                        comps[ci].rec_r.0.push(v.vr);
+                        comps[ci].rec_r.1.push(0.0);
+                        comps[ci].rec_r.2.push(col);
+                    }
+                    Ty::Integer => {
+                        comps[ci].rec_i.0.push(v.vr);
+                        comps[ci].rec_i.1.push(0);
+                        comps[ci].rec_i.2.push(col);
+                    }
+                    Ty::Boolean => {
+                        comps[ci].rec_b.0.push(v.vr);
+                        comps[ci].rec_b.1.push(0);
+                        comps[ci].rec_b.2.push(col);
+                    }
+                }
+            }
+        }
+        let mut cols: Vec<Vec<f64>> = (0..names.len())
+            .map(|_| Vec::with_capacity(n + 1))
+            .collect();
+
+        // Initialization.
+        let t0 = system.start_time;
+        for c in comps.iter_mut() {
+            c.slave.setup(t0)?;
+            c.slave.enter_init()?;
+        }
+        for b in &system.bindings {
+            let ci = index[b.component.as_str()];
+            let Some(v) = comps[ci].vars.get(&b.variable).cloned() else {
+                return Err(format!(
+                    "{}: {} has no variable \"{}\"",
+                    b.origin, comps[ci].slave.fmu.md.model_name, b.variable
+                ));
             };
-            if last[li] == Some(bits) {
-                continue;
-            }
-            changed = true;
-            last[li] = Some(bits);
-            let (b, v) = (l.to.0, &l.to.1);
-            let dst = &mut comps[b].slave;
-            match ty {
-                Ty::Real => dst.set_reals(&[v.vr], &[f64::from_bits(bits)])?,
-                Ty::Integer => dst.set_integers(&[v.vr], &[bits as c_int])?,
-                Ty::Boolean => dst.set_booleans(&[v.vr], &[bits as c_int])?,
+            set_literal(&mut comps[ci].slave, &b.variable, &v, &b.value, &b.origin)?;
+        }
+        for sv in &spec.start_values {
+            for full in expand(comps, &sv.target, "start value")? {
+                let (ci, var, v) = lookup(comps, &full, "start value")?;
+                let lit = match (&sv.unit, &sv.value) {
+                    (None, l) => l.clone(),
+                    (Some(u), Literal::Real(x)) if v.ty == Ty::Real => {
+                        Literal::Real(to_si(u, v.unit.as_deref())
+                            .map_err(|e| format!("start value {full}: {e}"))?(
+                            *x
+                        ))
+                    }
+                    (Some(u), Literal::Integer(i)) if v.ty == Ty::Real => {
+                        Literal::Real(to_si(u, v.unit.as_deref())
+                            .map_err(|e| format!("start value {full}: {e}"))?(
+                            *i as f64
+                        ))
+                    }
+                    (Some(u), _) => {
+                        return Err(format!(
+                            "start value {full}: a unit (\"{u}\") is given, but the variable is {}",
+                            v.ty.name()
+                        ))
+                    }
+                };
+                set_literal(&mut comps[ci].slave, &var, &v, &lit, "start value")?;
             }
         }
-        if !changed {
-            settled = true;
-            break;
+        let mut stim_vals: Vec<f64> = (0..stims.len()).map(|si| stim_value(si, 0, t0)).collect();
+        for (si, (ci, v, _)) in stims.iter().enumerate() {
+            let x = stim_vals[si];
+            let c = &mut comps[*ci].slave;
+            match v.ty {
+                Ty::Real => c.set_reals(&[v.vr], &[x])?,
+                Ty::Integer => c.set_integers(&[v.vr], &[check_int(si, x)?])?,
+                Ty::Boolean => c.set_booleans(&[v.vr], &[(x != 0.0) as c_int])?,
+            }
         }
-    }
-    if !settled {
-        return Err(
+        // Settle the connections: each pass moves values one hop; stop when nothing changes.
+        let mut last: Vec<Option<u64>> = vec![None; links.len()];
+        let mut settled = links.is_empty();
+        for _ in 0..=comps.len() + 1 {
+            let mut changed = false;
+            for (li, l) in links.iter().enumerate() {
+                let (a, ty, _) = l.from;
+                let src_vr = match ty {
+                    Ty::Real => comps[a].link_r.0[l.from.2],
+                    Ty::Integer => comps[a].link_i.0[l.from.2],
+                    Ty::Boolean => comps[a].link_b.0[l.from.2],
+                };
+                let bits = match ty {
+                    Ty::Real => {
+                        let mut x = [0.0];
+                        comps[a].slave.get_reals(&[src_vr], &mut x)?;
+                        x[0].to_bits()
+                    }
+                    Ty::Integer => {
+                        let mut x = [0];
+                        comps[a].slave.get_integers(&[src_vr], &mut x)?;
+                        x[0] as u64
+                    }
+                    Ty::Boolean => {
+                        let mut x = [0];
+                        comps[a].slave.get_booleans(&[src_vr], &mut x)?;
+                        (x[0] != 0) as u64
+                    }
+                };
+                if last[li] == Some(bits) {
+                    continue;
+                }
+                changed = true;
+                last[li] = Some(bits);
+                let (b, v) = (l.to.0, &l.to.1);
+                let dst = &mut comps[b].slave;
+                match ty {
+                    Ty::Real => dst.set_reals(&[v.vr], &[f64::from_bits(bits)])?,
+                    Ty::Integer => dst.set_integers(&[v.vr], &[bits as c_int])?,
+                    Ty::Boolean => dst.set_booleans(&[v.vr], &[bits as c_int])?,
+                }
+            }
+            if !changed {
+                settled = true;
+                break;
+            }
+        }
+        if !settled {
+            return Err(
             "initialization does not settle: the connections keep changing (an algebraic loop through outputs \
              that depend on inputs at initialization)"
                 .into(),
         );
-    }
-    let mut warnings = Vec::new();
-    for c in comps.iter_mut() {
-        c.slave.exit_init()?;
-        for w in c.slave.take_warnings() {
-            warnings.push(format!("initialization, {}: {w}", c.slave.name));
         }
-    }
+        let mut warnings = Vec::new();
+        for c in comps.iter_mut() {
+            c.slave.exit_init()?;
+            for w in c.slave.take_warnings() {
+                warnings.push(format!("initialization, {}: {w}", c.slave.name));
+            }
+        }
 
-    // Stepping.
-    let mut first_step = vec![true; comps.len()];
-    for k in 0..=n {
-        let t = t0 + k as f64 * base;
-        for c in comps.iter_mut() {
-            if !c.link_r.0.is_empty() {
-                c.slave.get_reals(&c.link_r.0, &mut c.link_r.1)?;
-            }
-            if !c.link_i.0.is_empty() {
-                c.slave.get_integers(&c.link_i.0, &mut c.link_i.1)?;
-            }
-            if !c.link_b.0.is_empty() {
-                c.slave.get_booleans(&c.link_b.0, &mut c.link_b.1)?;
-            }
-        }
-        for (si, v) in stim_vals.iter_mut().enumerate() {
-            *v = stim_value(si, k, t);
-        }
-        for ci in 0..comps.len() {
-            if !(k as u64).is_multiple_of(comps[ci].every) {
-                continue;
-            }
-            for j in 0..comps[ci].in_r.1.len() {
-                comps[ci].in_r.2[j] = match comps[ci].in_r.1[j] {
-                    Src::Out(a, x) => comps[a].link_r.1[x],
-                    Src::Stim(s) => stim_vals[s],
-                };
-            }
-            for j in 0..comps[ci].in_i.1.len() {
-                comps[ci].in_i.2[j] = match comps[ci].in_i.1[j] {
-                    Src::Out(a, x) => comps[a].link_i.1[x],
-                    Src::Stim(s) => check_int(s, stim_vals[s])?,
-                };
-            }
-            for j in 0..comps[ci].in_b.1.len() {
-                comps[ci].in_b.2[j] = match comps[ci].in_b.1[j] {
-                    Src::Out(a, x) => comps[a].link_b.1[x],
-                    Src::Stim(s) => (stim_vals[s] != 0.0) as c_int,
-                };
-            }
-            let c = &mut comps[ci];
-            if !c.in_r.0.is_empty() {
-                c.slave.set_reals(&c.in_r.0, &c.in_r.2)?;
-            }
-            if !c.in_i.0.is_empty() {
-                c.slave.set_integers(&c.in_i.0, &c.in_i.2)?;
-            }
-            if !c.in_b.0.is_empty() {
-                c.slave.set_booleans(&c.in_b.0, &c.in_b.2)?;
-            }
-        }
-        cols[0].push(t);
-        for c in comps.iter_mut() {
-            if !c.rec_r.0.is_empty() {
-                c.slave.get_reals(&c.rec_r.0, &mut c.rec_r.1)?;
-                for (x, &col) in c.rec_r.1.iter().zip(&c.rec_r.2) {
-                    cols[col].push(*x);
+        // Stepping.
+        let mut first_step = vec![true; comps.len()];
+        for k in 0..=n {
+            let t = t0 + k as f64 * base;
+            for c in comps.iter_mut() {
+                if !c.link_r.0.is_empty() {
+                    c.slave.get_reals(&c.link_r.0, &mut c.link_r.1)?;
+                }
+                if !c.link_i.0.is_empty() {
+                    c.slave.get_integers(&c.link_i.0, &mut c.link_i.1)?;
+                }
+                if !c.link_b.0.is_empty() {
+                    c.slave.get_booleans(&c.link_b.0, &mut c.link_b.1)?;
                 }
             }
-            if !c.rec_i.0.is_empty() {
-                c.slave.get_integers(&c.rec_i.0, &mut c.rec_i.1)?;
-                for (x, &col) in c.rec_i.1.iter().zip(&c.rec_i.2) {
-                    cols[col].push(*x as f64);
+            for (si, v) in stim_vals.iter_mut().enumerate() {
+                *v = stim_value(si, k, t);
+            }
+            for ci in 0..comps.len() {
+                if !(k as u64).is_multiple_of(comps[ci].every) {
+                    continue;
+                }
+                for j in 0..comps[ci].in_r.1.len() {
+                    comps[ci].in_r.2[j] = match comps[ci].in_r.1[j] {
+                        Src::Out(a, x) => comps[a].link_r.1[x],
+                        Src::Stim(s) => stim_vals[s],
+                    };
+                }
+                for j in 0..comps[ci].in_i.1.len() {
+                    comps[ci].in_i.2[j] = match comps[ci].in_i.1[j] {
+                        Src::Out(a, x) => comps[a].link_i.1[x],
+                        Src::Stim(s) => check_int(s, stim_vals[s])?,
+                    };
+                }
+                for j in 0..comps[ci].in_b.1.len() {
+                    comps[ci].in_b.2[j] = match comps[ci].in_b.1[j] {
+                        Src::Out(a, x) => comps[a].link_b.1[x],
+                        Src::Stim(s) => (stim_vals[s] != 0.0) as c_int,
+                    };
+                }
+                let c = &mut comps[ci];
+                if !c.in_r.0.is_empty() {
+                    c.slave.set_reals(&c.in_r.0, &c.in_r.2)?;
+                }
+                if !c.in_i.0.is_empty() {
+                    c.slave.set_integers(&c.in_i.0, &c.in_i.2)?;
+                }
+                if !c.in_b.0.is_empty() {
+                    c.slave.set_booleans(&c.in_b.0, &c.in_b.2)?;
                 }
             }
-            if !c.rec_b.0.is_empty() {
-                c.slave.get_booleans(&c.rec_b.0, &mut c.rec_b.1)?;
-                for (x, &col) in c.rec_b.1.iter().zip(&c.rec_b.2) {
-                    cols[col].push((*x != 0) as u8 as f64);
-                }
-            }
-        }
-        if k == n {
-            break;
-        }
-        for (ci, c) in comps.iter_mut().enumerate() {
-            if !(k as u64).is_multiple_of(c.every) {
-                continue;
-            }
-            match c.slave.do_step(t, c.h) {
-                Ok(false) => {}
-                Ok(true) => {
-                    for w in c.slave.take_warnings() {
-                        warnings.push(format!("t = {t} s, {}: {w}", c.slave.name));
+            cols[0].push(t);
+            for c in comps.iter_mut() {
+                if !c.rec_r.0.is_empty() {
+                    c.slave.get_reals(&c.rec_r.0, &mut c.rec_r.1)?;
+                    for (x, &col) in c.rec_r.1.iter().zip(&c.rec_r.2) {
+                        cols[col].push(*x);
                     }
                 }
-                Err(e) if first_step[ci] => {
-                    return Err(format!(
-                        "ssd:Component \"{}\" refused its communication step of {} s: {e}",
-                        c.slave.name, c.h
-                    ))
+                if !c.rec_i.0.is_empty() {
+                    c.slave.get_integers(&c.rec_i.0, &mut c.rec_i.1)?;
+                    for (x, &col) in c.rec_i.1.iter().zip(&c.rec_i.2) {
+                        cols[col].push(*x as f64);
+                    }
                 }
-                Err(e) => return Err(format!("at t = {t} s: {e}")),
+                if !c.rec_b.0.is_empty() {
+                    c.slave.get_booleans(&c.rec_b.0, &mut c.rec_b.1)?;
+                    for (x, &col) in c.rec_b.1.iter().zip(&c.rec_b.2) {
+                        cols[col].push((*x != 0) as u8 as f64);
+                    }
+                }
             }
-            first_step[ci] = false;
+            if k == n {
+                break;
+            }
+            for (ci, c) in comps.iter_mut().enumerate() {
+                if !(k as u64).is_multiple_of(c.every) {
+                    continue;
+                }
+                match c.slave.do_step(t, c.h) {
+                    Ok(false) => {}
+                    Ok(true) => {
+                        for w in c.slave.take_warnings() {
+                            warnings.push(format!("t = {t} s, {}: {w}", c.slave.name));
+                        }
+                    }
+                    Err(e) if first_step[ci] => {
+                        return Err(format!(
+                            "ssd:Component \"{}\" refused its communication step of {} s: {e}",
+                            c.slave.name, c.h
+                        ))
+                    }
+                    Err(e) => return Err(format!("at t = {t} s: {e}")),
+                }
+                first_step[ci] = false;
+            }
         }
-    }
-    for c in comps.iter_mut() {
-        c.slave.terminate()?;
-    }
-    let components = system
-        .components
-        .iter()
-        .zip(&comps)
-        .map(|(d, c)| ComponentInfo {
-            name: d.name.clone(),
-            model: c.slave.fmu.md.model_name.clone(),
-            guid: c.slave.fmu.md.guid.clone(),
-            source: d.source.clone(),
-            step: c.h,
+        for c in comps.iter_mut() {
+            c.slave.terminate()?;
+        }
+        let components = system
+            .components
+            .iter()
+            .zip(comps.iter())
+            .map(|(d, c)| ComponentInfo {
+                name: d.name.clone(),
+                model: c.slave.fmu.md.model_name.clone(),
+                guid: c.slave.fmu.md.guid.clone(),
+                source: d.source.clone(),
+                step: c.h,
+            })
+            .collect();
+        Ok(Results {
+            names,
+            cols,
+            units,
+            warnings,
+            components,
+            base_step: base,
         })
-        .collect();
-    drop(comps);
-    drop(fmus);
-    Ok(Results {
-        names,
-        cols,
-        units,
-        warnings,
-        components,
-        base_step: base,
-    })
+    }
 }
 
 #[cfg(test)]

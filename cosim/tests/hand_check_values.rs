@@ -122,3 +122,23 @@ fn thumb_precision_grip_check_values() {
     close(c.theta[2].1, 29.838884066, "theta(3000)");
     close(c.grip3000, 3.0116334613e-3, "grip(3000)");
 }
+
+#[test]
+fn a_reused_simulation_repeats_a_fresh_one_bit_for_bit() {
+    let sys = System::load(&dist().join("SmaHand.ssp")).unwrap();
+    let spec = |kind: i64| RunSpec {
+        stop_time: Some(5.0),
+        start_values: vec![StartValue::new("ctrl_*.kind", Literal::Integer(kind), None)],
+        record: vec!["plant_*.theta".into(), "object.tau_*".into()],
+        ..Default::default()
+    };
+    let fresh: Vec<_> = [0, 1].map(|k| simulate(&sys, &spec(k)).unwrap().cols).to_vec();
+    let mut sim = cosim::Simulation::new(&sys, None).unwrap();
+    for _ in 0..2 {
+        for (k, want) in [0, 1].iter().zip(&fresh) {
+            let got = sim.run(&spec(*k)).unwrap().cols;
+            assert!(got == *want, "a reset instance must repeat the fresh run exactly");
+        }
+    }
+    assert_ne!(fresh[0], fresh[1]);
+}

@@ -146,11 +146,87 @@ fn benches(c: &mut Criterion) {
     let _ = std::fs::remove_dir_all(&work);
 }
 
+/// Whole systems through the general master (cosim::simulate), in the same run: the finger
+/// loop and the 12-FMU hand over the same simulated time, and Exp. e's 100 s.
+fn systems(c: &mut Criterion) {
+    use cosim::{RunSpec, Shape, Simulation, Stimulus, System};
+    let dist = packaging::package::workspace_root().join("dist");
+    let finger = System::load(&dist.join("SmaFingerLoop.ssp")).expect("dist/SmaFingerLoop.ssp");
+    let hand = System::load(&dist.join("SmaHand.ssp")).expect("dist/SmaHand.ssp");
+    let steps = 2000;
+    let short = |record: &str| RunSpec {
+        stop_time: Some(steps as f64 * TS),
+        record: vec![record.into()],
+        ..Default::default()
+    };
+    // loaded once; each run resets the instances (what a sweep's worker does)
+    let mut fsim = Simulation::new(&finger, None).unwrap();
+    let mut hsim = Simulation::new(&hand, None).unwrap();
+    let mut g = c.benchmark_group("master, 2000 macro steps (10 s), FMUs loaded");
+    g.sample_size(20);
+    g.bench_function("finger loop (2 FMUs)", |b| {
+        b.iter(|| fsim.run(&short("plant.theta")).unwrap())
+    });
+    g.bench_function("hand (12 FMUs)", |b| {
+        b.iter(|| hsim.run(&short("plant_index.theta")).unwrap())
+    });
+    g.finish();
+    let mut g = c.benchmark_group("master, 0 macro steps (set-up only), FMUs loaded");
+    g.sample_size(20);
+    let zero = |record: &str| RunSpec {
+        stop_time: Some(0.0),
+        record: vec![record.into()],
+        ..Default::default()
+    };
+    g.bench_function("finger loop (2 FMUs)", |b| {
+        b.iter(|| fsim.run(&zero("plant.theta")).unwrap())
+    });
+    g.bench_function("hand (12 FMUs)", |b| {
+        b.iter(|| hsim.run(&zero("plant_index.theta")).unwrap())
+    });
+    g.finish();
+    let table = |at: Vec<usize>, values: Vec<f64>| Shape::Table {
+        at,
+        values,
+        before: 0.0,
+    };
+    let exp_e = RunSpec {
+        stop_time: Some(100.0),
+        stimuli: vec![
+            Stimulus::new(
+                "command.posture",
+                table(
+                    [0, 12, 20, 32, 40, 52, 60, 72, 80, 92]
+                        .map(|s| s * 200)
+                        .to_vec(),
+                    vec![1.0, 0.0, 2.0, 0.0, 3.0, 0.0, 4.0, 0.0, 5.0, 0.0],
+                ),
+                None,
+            ),
+            Stimulus::new(
+                "object.object",
+                table(
+                    [0, 40, 52, 60, 72, 80, 92].map(|s| s * 200).to_vec(),
+                    vec![0.0, 1.0, 0.0, 2.0, 0.0, 3.0, 0.0],
+                ),
+                None,
+            ),
+        ],
+        ..Default::default()
+    };
+    let mut g = c.benchmark_group("Exp. e in the master");
+    g.sample_size(10);
+    g.bench_function("100 s of hand, every output recorded", |b| {
+        b.iter(|| cosim::simulate(&hand, &exp_e).unwrap())
+    });
+    g.finish();
+}
+
 criterion_group! {
     name = fmu;
     config = Criterion::default()
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(3));
-    targets = benches
+    targets = benches, systems
 }
 criterion_main!(fmu);

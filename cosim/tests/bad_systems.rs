@@ -1,0 +1,182 @@
+//! A bad system file gets a message naming the element: a missing FMU, an unknown
+//! connector or component, mismatched types, an input with two sources, a step size a
+//! component refuses, a declared connector that contradicts the FMU.
+
+use std::path::{Path, PathBuf};
+
+use cosim::{simulate, RunSpec, Shape, Stimulus, System};
+
+fn dist() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../dist")
+}
+
+/// A system folder with the plant and the controller FMUs and `body` as its components
+/// and connections.
+fn system(name: &str, components: &str, connections: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("smafmu-bad-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("resources")).unwrap();
+    for f in ["SmaFingerPlant", "AnftsmcController"] {
+        std::fs::copy(
+            dist().join(format!("{f}.fmu")),
+            dir.join(format!("resources/{f}.fmu")),
+        )
+        .expect("dist/ holds the FMUs: run `smafmu build` first");
+    }
+    let ssd = format!(
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" version="1.0" name="{name}">
+  <ssd:System name="{name}">
+    <ssd:Elements>{components}</ssd:Elements>
+    <ssd:Connections>{connections}</ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0" stopTime="0.1"/>
+</ssd:SystemStructureDescription>"#
+    );
+    std::fs::write(dir.join("SystemStructure.ssd"), ssd).unwrap();
+    dir
+}
+
+const PLANT: &str = r#"<ssd:Component name="plant" type="application/x-fmu-sharedlibrary" source="resources/SmaFingerPlant.fmu"/>"#;
+const CTRL: &str = r#"<ssd:Component name="controller" type="application/x-fmu-sharedlibrary" source="resources/AnftsmcController.fmu"/>"#;
+const LOOP: &str = r#"<ssd:Connection startElement="plant" startConnector="theta" endElement="controller" endConnector="theta_meas"/>
+<ssd:Connection startElement="controller" startConnector="current" endElement="plant" endConnector="current"/>"#;
+
+fn refusal(dir: &Path, spec: RunSpec) -> String {
+    let e = match System::load(dir) {
+        Err(e) => e,
+        Ok(sys) => simulate(&sys, &spec).expect_err("a bad system must be refused"),
+    };
+    let _ = std::fs::remove_dir_all(dir);
+    println!("{e}");
+    e
+}
+
+#[test]
+fn a_good_system_runs() {
+    let dir = system("good", &format!("{PLANT}{CTRL}"), LOOP);
+    let r = simulate(&System::load(&dir).unwrap(), &RunSpec::default()).unwrap();
+    assert_eq!(r.len(), 21);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_missing_fmu_is_named() {
+    let c = CTRL.replace("AnftsmcController.fmu", "Nowhere.fmu");
+    let e = refusal(
+        &system("missing", &format!("{PLANT}{c}"), LOOP),
+        RunSpec::default(),
+    );
+    assert!(
+        e.contains("ssd:Component \"controller\"") && e.contains("resources/Nowhere.fmu"),
+        "{e}"
+    );
+}
+
+#[test]
+fn an_unknown_connector_or_component_is_named() {
+    let bad = LOOP.replace(r#"startConnector="theta""#, r#"startConnector="thetta""#);
+    let e = refusal(
+        &system("connector", &format!("{PLANT}{CTRL}"), &bad),
+        RunSpec::default(),
+    );
+    assert!(
+        e.contains("plant.thetta") && e.contains("has no variable \"thetta\""),
+        "{e}"
+    );
+    let bad = LOOP.replace(r#"endElement="controller""#, r#"endElement="ctrl""#);
+    let e = refusal(
+        &system("component", &format!("{PLANT}{CTRL}"), &bad),
+        RunSpec::default(),
+    );
+    assert!(e.contains("there is no component \"ctrl\""), "{e}");
+}
+
+#[test]
+fn mismatched_types_are_refused() {
+    let bad = LOOP.replace(r#"startConnector="theta""#, r#"startConnector="taut""#);
+    let e = refusal(
+        &system("types", &format!("{PLANT}{CTRL}"), &bad),
+        RunSpec::default(),
+    );
+    assert!(
+        e.contains("types differ") && e.contains("taut is Boolean"),
+        "{e}"
+    );
+}
+
+#[test]
+fn an_input_with_two_sources_is_refused() {
+    let two = format!(
+        r#"{LOOP}<ssd:Connection startElement="plant" startConnector="omega" endElement="controller" endConnector="theta_meas"/>"#
+    );
+    let e = refusal(
+        &system("two", &format!("{PLANT}{CTRL}"), &two),
+        RunSpec::default(),
+    );
+    assert!(e.contains("controller.theta_meas has two sources"), "{e}");
+    // a stimulus on a connected input is a second source too
+    let spec = RunSpec {
+        stimuli: vec![Stimulus::new("plant.current", Shape::Constant(0.1), None)],
+        ..Default::default()
+    };
+    let e = refusal(&system("stim", &format!("{PLANT}{CTRL}"), LOOP), spec);
+    assert!(
+        e.contains("plant.current") && e.contains("two sources"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_step_a_component_refuses_is_named_with_its_reason() {
+    let spec = RunSpec {
+        step: Some(0.001),
+        component_steps: vec![("controller".into(), 0.003)],
+        ..Default::default()
+    };
+    let e = refusal(&system("step", &format!("{PLANT}{CTRL}"), LOOP), spec);
+    assert!(
+        e.contains("ssd:Component \"controller\" refused its communication step of 0.003")
+            && e.contains("whole multiple of Ts"),
+        "{e}"
+    );
+    let spec = RunSpec {
+        component_steps: vec![("plant".into(), 0.0075)],
+        ..Default::default()
+    };
+    let e = refusal(&system("multiple", &format!("{PLANT}{CTRL}"), LOOP), spec);
+    assert!(e.contains("not a whole multiple of the base step"), "{e}");
+}
+
+#[test]
+fn a_declared_connector_must_match_the_fmu() {
+    let p = PLANT.replace(
+        "/>",
+        r#"><ssd:Connectors><ssd:Connector name="theta" kind="input"><ssc:Real/></ssd:Connector></ssd:Connectors></ssd:Component>"#,
+    );
+    let e = refusal(
+        &system("kind", &format!("{p}{CTRL}"), LOOP),
+        RunSpec::default(),
+    );
+    assert!(
+        e.contains("ssd:Connector \"theta\" has kind \"input\""),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_parameter_binding_to_nothing_is_named() {
+    let dir = system("binding", &format!("{PLANT}{CTRL}"), LOOP);
+    let ssv = r#"<?xml version="1.0" encoding="UTF-8"?><ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="x"><ssv:Parameters><ssv:Parameter name="hh"><ssv:Real value="1"/></ssv:Parameter></ssv:Parameters></ssv:ParameterSet>"#;
+    std::fs::write(dir.join("resources/p.ssv"), ssv).unwrap();
+    let ssd = std::fs::read_to_string(dir.join("SystemStructure.ssd")).unwrap().replace(
+        r#"source="resources/SmaFingerPlant.fmu"/>"#,
+        r#"source="resources/SmaFingerPlant.fmu"><ssd:ParameterBindings><ssd:ParameterBinding source="resources/p.ssv"/></ssd:ParameterBindings></ssd:Component>"#,
+    );
+    std::fs::write(dir.join("SystemStructure.ssd"), ssd).unwrap();
+    let e = refusal(&dir, RunSpec::default());
+    assert!(
+        e.contains("resources/p.ssv") && e.contains("no variable \"hh\""),
+        "{e}"
+    );
+}

@@ -132,12 +132,17 @@ fn a_reused_simulation_repeats_a_fresh_one_bit_for_bit() {
         record: vec!["plant_*.theta".into(), "object.tau_*".into()],
         ..Default::default()
     };
-    let fresh: Vec<_> = [0, 1].map(|k| simulate(&sys, &spec(k)).unwrap().cols).to_vec();
+    let fresh: Vec<_> = [0, 1]
+        .map(|k| simulate(&sys, &spec(k)).unwrap().cols)
+        .to_vec();
     let mut sim = cosim::Simulation::new(&sys, None).unwrap();
     for _ in 0..2 {
         for (k, want) in [0, 1].iter().zip(&fresh) {
             let got = sim.run(&spec(*k)).unwrap().cols;
-            assert!(got == *want, "a reset instance must repeat the fresh run exactly");
+            assert!(
+                got == *want,
+                "a reset instance must repeat the fresh run exactly"
+            );
         }
     }
     assert_ne!(fresh[0], fresh[1]);

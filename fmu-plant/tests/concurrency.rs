@@ -1,13 +1,17 @@
 //! Five fingers: instances on separate threads, stepped concurrently through the exported
 //! C functions, give bit for bit the results of running them one after another.
 
+use fmi2::Model;
 use fmi2_testkit::{vr, vrs};
-use fmu_plant::VARIABLES;
+use fmu_plant::SmaFingerPlant;
 
 fn finger(i: usize) -> Vec<f64> {
     let api = fmi2_testkit::api!(fmu_plant);
     // different heat transfer and load per finger; current pulses of different periods
-    let params = [(vr(VARIABLES, "h"), 120.0 + 20.0 * i as f64)];
+    let params = [(
+        vr(SmaFingerPlant::variables(), "h"),
+        120.0 + 20.0 * i as f64,
+    )];
     let inputs = move |k: usize| {
         let on = (k / (150 + 40 * i)).is_multiple_of(2);
         vec![
@@ -22,9 +26,15 @@ fn finger(i: usize) -> Vec<f64> {
             &api,
             &format!("finger{i}"),
             &params,
-            &vrs(VARIABLES, &["current", "load_mass", "slack"]),
+            &vrs(
+                SmaFingerPlant::variables(),
+                &["current", "load_mass", "slack"],
+            ),
             inputs,
-            &vrs(VARIABLES, &["theta", "omega", "T_wire", "R_m", "sigma"]),
+            &vrs(
+                SmaFingerPlant::variables(),
+                &["theta", "omega", "T_wire", "R_m", "sigma"],
+            ),
             4000,
             0.005,
         )

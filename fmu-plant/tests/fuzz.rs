@@ -8,7 +8,7 @@ fn call_sequences_agree_with_the_state_machine() {
         name: "SmaFingerPlant",
         test_name: "call_sequences_agree_with_the_state_machine",
         api: fmi2_testkit::api!(fmu_plant),
-        vars: fmi2_testkit::metas(fmu_plant::VARIABLES),
+        vars: fmi2_testkit::metas(<fmu_plant::SmaFingerPlant as fmi2::Model>::variables()),
         good_steps: vec![0.005, 0.01, 0.0025, 0.001, 0.05],
         bad_steps: vec![4000.0],
         // inputs over their working range; theta0 within the band where the

@@ -2,9 +2,10 @@
 //! inputs, fmi2DoStep, fmi2GetReal of the outputs) performs no heap allocation.
 //! One test in this binary, so no other thread allocates meanwhile.
 
+use fmi2::Model;
 use fmi2_testkit::alloc_count::CountingAlloc;
 use fmi2_testkit::vrs;
-use fmu_plant::VARIABLES;
+use fmu_plant::SmaFingerPlant;
 
 #[global_allocator]
 static ALLOC: CountingAlloc = CountingAlloc::new();
@@ -27,9 +28,15 @@ fn step_path_does_not_allocate() {
     let n = unsafe {
         fmi2_testkit::fuzz::step_path_allocations(
             &api,
-            &vrs(VARIABLES, &["current", "load_mass", "slack"]),
+            &vrs(
+                SmaFingerPlant::variables(),
+                &["current", "load_mass", "slack"],
+            ),
             inputs,
-            &vrs(VARIABLES, &["theta", "omega", "T_wire", "R_m", "sigma"]),
+            &vrs(
+                SmaFingerPlant::variables(),
+                &["theta", "omega", "T_wire", "R_m", "sigma"],
+            ),
             2000,
             || ALLOC.count(),
         )

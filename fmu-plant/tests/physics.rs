@@ -109,17 +109,18 @@ fn check_values_8_1() {
 
 #[test]
 fn spec_values_derived() {
-    let d = Params::default().derive();
-    assert!((d.area - 7.853981634e-9).abs() < 1e-18);
+    let w = Params::default().wire.derive();
+    let d = Params::default().derive(&w);
+    assert!((w.area - 7.853981634e-9).abs() < 1e-18);
     assert!((d.sigma_ref / 1e6 - 76.394373).abs() < 1e-6);
     assert!((d.e_r_l0 - 2.272058824e9).abs() < 1.0);
-    assert!((d.a_a - 0.18034401).abs() < 1e-8 && (d.a_m - 0.11899972).abs() < 1e-8);
+    assert!((w.a_a - 0.18034401).abs() < 1e-8 && (w.a_m - 0.11899972).abs() < 1e-8);
     assert_eq!(d.delta_pre, 0.0);
     let p5 = Params {
         theta0: 5f64.to_radians(),
         ..Params::default()
     };
-    let d5 = p5.derive();
+    let d5 = p5.derive(&w);
     assert!(
         (d5.delta_pre.to_degrees() - (-5.3643688)).abs() < 1e-6,
         "delta_pre = {}",
@@ -139,7 +140,7 @@ fn table_starts_equal_spec_defaults() {
 fn steady_state_temperature() {
     for (i, want_c) in [(0.4, 452.0), (0.2, 131.0)] {
         let traj = open_loop(6000, |_| i); // 30 s = 28 thermal time constants
-        let p = Params::default();
+        let p = Params::default().wire;
         let d = p.derive();
         let closed = p.ta + i * i * p.rc / (p.h * d.surface);
         let t_end = traj.last().unwrap().plant.x[0];
@@ -160,7 +161,7 @@ fn steady_state_temperature() {
 fn energy_balance() {
     let i = 0.25;
     let traj = open_loop(800, |k| if k < 400 { i } else { 0.0 });
-    let p = Params::default();
+    let p = Params::default().wire;
     let d = p.derive();
     let (mut q_in, mut q_out) = (0.0, 0.0);
     for (k, w) in traj.windows(2).enumerate() {
@@ -276,23 +277,22 @@ fn branch_modes() {
 fn validation_rules() {
     let base = Params::default();
     assert!(base.validate().is_ok());
+    let wire = |f: &dyn Fn(&mut fmu_plant::physics::WireParams)| {
+        let mut p = base;
+        f(&mut p.wire);
+        p
+    };
     let cases: Vec<(&str, Params)> = vec![
-        ("h", Params { h: -1.0, ..base }),
-        (
-            "d",
-            Params {
-                d: f64::NAN,
-                ..base
-            },
-        ),
-        ("d", Params { d: 0.0, ..base }),
-        ("L0", Params { l0: 0.0, ..base }),
-        ("Rc", Params { rc: -1.0, ..base }),
-        ("rho", Params { rho: 0.0, ..base }),
-        ("cp", Params { cp: 0.0, ..base }),
-        ("CA", Params { ca: 0.0, ..base }),
-        ("CM", Params { cm: -1.0, ..base }),
-        ("E", Params { e: 0.0, ..base }),
+        ("h", wire(&|w| w.h = -1.0)),
+        ("d", wire(&|w| w.d = f64::NAN)),
+        ("d", wire(&|w| w.d = 0.0)),
+        ("L0", wire(&|w| w.l0 = 0.0)),
+        ("Rc", wire(&|w| w.rc = -1.0)),
+        ("rho", wire(&|w| w.rho = 0.0)),
+        ("cp", wire(&|w| w.cp = 0.0)),
+        ("CA", wire(&|w| w.ca = 0.0)),
+        ("CM", wire(&|w| w.cm = -1.0)),
+        ("E", wire(&|w| w.e = 0.0)),
         ("r", Params { r: 0.0, ..base }),
         ("r_l", Params { r_l: 0.0, ..base }),
         ("J0", Params { j0: 0.0, ..base }),
@@ -306,47 +306,17 @@ fn validation_rules() {
                 ..base
             },
         ),
-        ("i_max", Params { i_max: 0.0, ..base }),
-        (
-            "Af",
-            Params {
-                af: base.a_s,
-                ..base
-            },
-        ),
-        (
-            "Ms",
-            Params {
-                ms: base.mf,
-                ..base
-            },
-        ),
-        (
-            "As",
-            Params {
-                a_s: base.mf - 1.0,
-                ..base
-            },
-        ),
-        (
-            "Ta",
-            Params {
-                ta: base.mf,
-                ..base
-            },
-        ),
-        ("Omega", Params { omega: 0.0, ..base }),
+        ("i_max", wire(&|w| w.i_max = 0.0)),
+        ("Af", wire(&|w| w.af = base.wire.a_s)),
+        ("Ms", wire(&|w| w.ms = base.wire.mf)),
+        ("As", wire(&|w| w.a_s = base.wire.mf - 1.0)),
+        ("Ta", wire(&|w| w.ta = base.wire.mf)),
+        ("Omega", wire(&|w| w.omega = 0.0)),
         ("F_l0", Params { f_l0: 0.0, ..base }),
         ("k_s", Params { k_s: -1.0, ..base }),
-        ("d", Params { d: 0.1, ..base }),
-        ("L0", Params { l0: 340.0, ..base }),
-        (
-            "-Omega/E",
-            Params {
-                omega: -1e8,
-                ..base
-            },
-        ),
+        ("d", wire(&|w| w.d = 0.1)),
+        ("L0", wire(&|w| w.l0 = 340.0)),
+        ("-Omega/E", wire(&|w| w.omega = -1e8)),
         ("sigma_ref", Params { f_l0: 20.0, ..base }),
         ("n_sub", Params { n_sub: 0, ..base }),
         (
@@ -356,13 +326,7 @@ fn validation_rules() {
                 ..base
             },
         ),
-        (
-            "Theta",
-            Params {
-                theta_t: f64::INFINITY,
-                ..base
-            },
-        ),
+        ("Theta", wire(&|w| w.theta_t = f64::INFINITY)),
     ];
     for (name, p) in cases {
         let e = p.validate().expect_err(name);

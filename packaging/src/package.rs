@@ -15,6 +15,7 @@ pub const FMUS: &[&str] = &[
     "fmu-controller",
     "fmu-grasp-object",
     "fmu-hand-command",
+    "fmu-wire-actuator",
 ];
 
 /// The shared library cargo builds for an FMU crate.

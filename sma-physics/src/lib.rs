@@ -6,3 +6,5 @@ pub use model_description::units::ZERO_CELSIUS;
 /// The sampling period of the paper's controller (200 Hz) and the communication step of
 /// every system of the project. The plant's substeps are defined per TS.
 pub const TS: f64 = 0.005;
+
+pub mod wire;

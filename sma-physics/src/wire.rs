@@ -1,0 +1,471 @@
+//! The SMA wire (Flexinol NiTi): Joule heating and convection, the hysteretic phase model
+//! with its branch memories (enhanced cosine model of Elahinia & Ahmadian with the
+//! continuity rule for reversals inside a band), and the Tanaka law with slack. Both the
+//! finger plant and the wire actuator integrate their states with these functions, so
+//! the wire's physics exists once.
+//!
+//! Units: SI, temperatures in kelvin (only differences enter the equations), stresses in
+//! Pa. The operations and their order are those the plant has always performed, so the
+//! plant's results keep their bits.
+
+use std::f64::consts::PI;
+
+use crate::ZERO_CELSIUS;
+
+/// The wire's parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WireParams {
+    pub d: f64,
+    pub l0: f64,
+    pub rc: f64,
+    pub rho: f64,
+    pub i_max: f64,
+    pub cp: f64,
+    pub h: f64,
+    pub ta: f64,
+    pub ms: f64,
+    pub mf: f64,
+    pub a_s: f64,
+    pub af: f64,
+    pub ca: f64,
+    pub cm: f64,
+    pub e: f64,
+    pub omega: f64,
+    pub theta_t: f64,
+}
+
+impl Default for WireParams {
+    /// 0.1 mm Flexinol: the paper's values where it prints usable ones, the datasheet and
+    /// Elahinia & Ahmadian's otherwise.
+    fn default() -> Self {
+        WireParams {
+            d: 1.0e-4,
+            l0: 0.340,
+            rc: 126.0,
+            rho: 6450.0,
+            i_max: 0.4,
+            cp: 837.0,
+            h: 150.0,
+            ta: 24.0 + ZERO_CELSIUS,
+            ms: 62.26 + ZERO_CELSIUS,
+            mf: 35.86 + ZERO_CELSIUS,
+            a_s: 72.58 + ZERO_CELSIUS,
+            af: 90.0 + ZERO_CELSIUS,
+            ca: 10.3e6,
+            cm: 10.3e6,
+            e: 51.5e9,
+            omega: -2.06e9,
+            theta_t: 0.055e6,
+        }
+    }
+}
+
+/// Quantities derived from the parameters once (the same operations, so the same bits,
+/// as evaluating them inside every right-hand side).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WireDerived {
+    /// Cross-section π d²/4.
+    pub area: f64,
+    /// Mass per length ρ A.
+    pub mass: f64,
+    /// Surface per length π d.
+    pub surface: f64,
+    pub a_a: f64,
+    pub a_m: f64,
+    pub m_cp: f64,
+    pub h_ac: f64,
+    pub xi_t_a: f64,
+    pub e_ca: f64,
+    pub xi_t_m: f64,
+    pub e_cm: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    Heating,
+    Cooling,
+    Frozen,
+}
+
+impl Mode {
+    pub fn code(self) -> i32 {
+        match self {
+            Mode::Heating => 1,
+            Mode::Cooling => -1,
+            Mode::Frozen => 0,
+        }
+    }
+}
+
+/// Stress, tautness and branch of one evaluation.
+#[derive(Clone, Copy, Debug)]
+pub struct Eval {
+    pub sigma_trial: f64,
+    pub sigma: f64,
+    pub taut: bool,
+    pub mode: Mode,
+}
+
+/// The branch memories: R_MA of the heating branch, R_AM of the cooling branch.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Memories {
+    pub r_ma: f64,
+    pub r_am: f64,
+}
+
+impl WireParams {
+    pub fn derive(&self) -> WireDerived {
+        let area = PI * self.d * self.d / 4.0;
+        let mass = self.rho * area;
+        let surface = PI * self.d;
+        WireDerived {
+            area,
+            mass,
+            surface,
+            a_a: PI / (self.af - self.a_s),
+            a_m: PI / (self.ms - self.mf),
+            m_cp: mass * self.cp,
+            h_ac: self.h * surface,
+            xi_t_a: 1.0 - self.theta_t / self.ca,
+            e_ca: self.e / self.ca,
+            xi_t_m: 1.0 - self.theta_t / self.cm,
+            e_cm: self.e / self.cm,
+        }
+    }
+
+    /// The wire's validity rules, with messages that name the parameter, its value and
+    /// the rule.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("d", self.d),
+            ("L0", self.l0),
+            ("Rc", self.rc),
+            ("rho", self.rho),
+            ("cp", self.cp),
+            ("h", self.h),
+            ("CA", self.ca),
+            ("CM", self.cm),
+            ("E", self.e),
+            ("i_max", self.i_max),
+        ];
+        let all = positive.iter().copied().chain([
+            ("Ta", self.ta),
+            ("Ms", self.ms),
+            ("Mf", self.mf),
+            ("As", self.a_s),
+            ("Af", self.af),
+            ("Omega", self.omega),
+            ("Theta", self.theta_t),
+        ]);
+        for (n, v) in all {
+            if !v.is_finite() {
+                return Err(format!("{n} = {v}: every parameter must be finite"));
+            }
+        }
+        for (n, v) in positive {
+            if v <= 0.0 {
+                return Err(format!("{n} = {v}: must be > 0"));
+            }
+        }
+        let c = |t: f64| t - ZERO_CELSIUS;
+        if self.af <= self.a_s {
+            return Err(format!(
+                "Af = {} degC <= As = {} degC: Af must exceed As",
+                c(self.af),
+                c(self.a_s)
+            ));
+        }
+        if self.ms <= self.mf {
+            return Err(format!(
+                "Ms = {} degC <= Mf = {} degC: Ms must exceed Mf",
+                c(self.ms),
+                c(self.mf)
+            ));
+        }
+        if self.a_s < self.mf {
+            return Err(format!(
+                "As = {} degC < Mf = {} degC: the bands would be inverted",
+                c(self.a_s),
+                c(self.mf)
+            ));
+        }
+        if self.ta >= self.mf {
+            return Err(format!(
+                "Ta = {} degC >= Mf = {} degC: the rest state would not be fully martensitic",
+                c(self.ta),
+                c(self.mf)
+            ));
+        }
+        if self.omega >= 0.0 {
+            return Err(format!(
+                "Omega = {} Pa: must be < 0 (austenite formation must contract the wire)",
+                self.omega
+            ));
+        }
+        if self.d >= 1e-2 {
+            return Err(format!(
+                "d = {} m: must be < 1e-2 m (millimetres entered as metres?)",
+                self.d
+            ));
+        }
+        if self.l0 >= 10.0 {
+            return Err(format!(
+                "L0 = {} m: must be < 10 m (millimetres entered as metres?)",
+                self.l0
+            ));
+        }
+        let strain = -self.omega / self.e;
+        if !(strain > 0.005 && strain < 0.1) {
+            return Err(format!(
+                "-Omega/E = {strain} (Omega = {} Pa, E = {} Pa): the maximum recoverable strain must lie in (0.005, 0.1)",
+                self.omega, self.e
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The wire: its parameters and what is derived from them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Wire {
+    pub p: WireParams,
+    pub d: WireDerived,
+}
+
+impl Wire {
+    pub fn new(p: WireParams) -> Self {
+        Wire { p, d: p.derive() }
+    }
+
+    /// The heat balance: Ṫ = (i² Rc − h Ac (T − Ta)) / (m cp).
+    #[inline(always)]
+    pub fn t_dot(&self, temp: f64, i: f64) -> f64 {
+        let p = &self.p;
+        (i * i * p.rc - self.d.h_ac * (temp - p.ta)) / self.d.m_cp
+    }
+
+    /// The Tanaka law in total form: σ_trial = σ_ref − elastic + Ω (R − 1) + Θ (T − Ta),
+    /// where `elastic` is the elastic stress drop E·(shortening)/L0 of the caller's
+    /// geometry.
+    #[inline(always)]
+    pub fn sigma_trial(&self, sigma_ref: f64, elastic: f64, r: f64, temp: f64) -> f64 {
+        let p = &self.p;
+        sigma_ref - elastic + p.omega * (r - 1.0) + p.theta_t * (temp - p.ta)
+    }
+
+    /// σ, taut and the explicit driving rates ξA, ξM with the branch they select, from
+    /// σ_trial, Ṫ and the strain rate ε̇.
+    #[inline(always)]
+    pub fn drive(&self, sigma_trial: f64, t_dot: f64, eps_dot: f64) -> (Eval, f64, f64) {
+        let taut = sigma_trial > 0.0;
+        let sigma = sigma_trial.max(0.0);
+        let (xi_a, xi_m) = if taut {
+            (
+                self.d.xi_t_a * t_dot - self.d.e_ca * eps_dot,
+                self.d.xi_t_m * t_dot - self.d.e_cm * eps_dot,
+            )
+        } else {
+            (t_dot, t_dot)
+        };
+        let mode = if xi_a > 0.0 {
+            Mode::Heating
+        } else if xi_m < 0.0 {
+            Mode::Cooling
+        } else {
+            Mode::Frozen
+        };
+        (
+            Eval {
+                sigma_trial,
+                sigma,
+                taut,
+                mode,
+            },
+            xi_a,
+            xi_m,
+        )
+    }
+
+    /// Ṙ on the active branch with the memories frozen (zero outside the band).
+    #[inline(always)]
+    pub fn r_dot(&self, temp: f64, ev: &Eval, xi_a: f64, xi_m: f64, mem: &Memories) -> f64 {
+        let p = &self.p;
+        let dv = &self.d;
+        let abs_omega = p.omega.abs();
+        if ev.mode == Mode::Heating {
+            let xa = dv.a_a * (temp - p.a_s - ev.sigma / p.ca);
+            if xa > 0.0 && xa < PI {
+                let ga = (mem.r_ma / 2.0) * dv.a_a * xa.sin();
+                if ev.taut {
+                    -ga * xi_a / (1.0 + ga * abs_omega / p.ca)
+                } else {
+                    -ga * xi_a
+                }
+            } else {
+                0.0
+            }
+        } else if ev.mode == Mode::Cooling {
+            let xm = dv.a_m * (temp - p.mf - ev.sigma / p.cm);
+            if xm > 0.0 && xm < PI {
+                let gm = ((1.0 - mem.r_am) / 2.0) * dv.a_m * xm.sin();
+                if ev.taut {
+                    -gm * xi_m / (1.0 + gm * abs_omega / p.cm)
+                } else {
+                    -gm * xi_m
+                }
+            } else {
+                0.0
+            }
+        } else {
+            0.0
+        }
+    }
+
+    /// The heating memory through (T, σ, R): the continuity rule.
+    #[inline(always)]
+    pub fn heating_memory(&self, temp: f64, sigma: f64, r: f64) -> f64 {
+        let xa = self.d.a_a * (temp - self.p.a_s - sigma / self.p.ca);
+        if xa > 0.0 && xa < PI {
+            let den = 1.0 + xa.cos();
+            if den < 1e-12 {
+                r
+            } else {
+                2.0 * r / den
+            }
+        } else {
+            r
+        }
+    }
+
+    /// The cooling memory through (T, σ, R): the continuity rule.
+    #[inline(always)]
+    pub fn cooling_memory(&self, temp: f64, sigma: f64, r: f64) -> f64 {
+        let xm = self.d.a_m * (temp - self.p.mf - sigma / self.p.cm);
+        if xm > 0.0 && xm < PI {
+            (2.0 * r - 1.0 - xm.cos()) / (1.0 - xm.cos())
+        } else {
+            r
+        }
+    }
+
+    /// After a substep: recompute the memory of every branch that is not active.
+    #[inline(always)]
+    pub fn update_memories(&self, ev: &Eval, temp: f64, r: f64, mem: &mut Memories) {
+        if ev.mode != Mode::Heating {
+            mem.r_ma = self.heating_memory(temp, ev.sigma, r);
+        }
+        if ev.mode != Mode::Cooling {
+            mem.r_am = self.cooling_memory(temp, ev.sigma, r);
+        }
+    }
+
+    /// Both memories through a state (at rest: R_MA = R_AM = R).
+    pub fn memories(&self, temp: f64, sigma: f64, r: f64) -> Memories {
+        Memories {
+            r_ma: self.heating_memory(temp, sigma, r),
+            r_am: self.cooling_memory(temp, sigma, r),
+        }
+    }
+}
+
+/// clip(x, lo, hi) = min(max(x, lo), hi). Unlike f64::clamp it cannot panic when a
+/// not-yet-validated parameter set has lo > hi.
+#[inline]
+pub fn clip(x: f64, lo: f64, hi: f64) -> f64 {
+    x.max(lo).min(hi)
+}
+
+/// Substeps for a communication step h: n_sub per TS, rounded up, so the substep never
+/// exceeds TS / n_sub (1 ms by default) whatever h is.
+pub fn substeps(h: f64, n_sub: i32) -> u64 {
+    let per = h / crate::TS;
+    let whole = per.round();
+    let m = if (per - whole).abs() <= 1e-9 * per.max(1.0) {
+        whole
+    } else {
+        per.ceil()
+    };
+    (m.max(1.0) as u64) * n_sub as u64
+}
+
+/// A state decaying to rest underflows into the subnormal range, where x86 arithmetic is
+/// ~50× slower; values below f64::MIN_POSITIVE are set to zero, no normal number changes.
+#[inline]
+pub fn flush_subnormals(x: &mut [f64]) {
+    for v in x {
+        if v.abs() < f64::MIN_POSITIVE {
+            *v = 0.0;
+        }
+    }
+}
+
+/// The wire's parameters as FMI variable-table rows, for every model with a wire: one
+/// metadata list (names, value references 100–116, defaults, units, provenance) with the
+/// accessors at `$path` (the model's `WireParams` field). Expands to an array of
+/// `fmi2::Var`; the calling crate depends on `fmi2`.
+#[macro_export]
+macro_rules! wire_variables {
+    ($($path:tt)+) => {{
+        use ::fmi2::md::VarMeta;
+        use ::fmi2::{real_rw, Var};
+        const fn p(vr: u32, name: &'static str, desc: &'static str, start: f64, unit: &'static str) -> VarMeta {
+            VarMeta::real(vr, name, desc).parameter(start).unit(unit)
+        }
+        const fn pk(vr: u32, name: &'static str, desc: &'static str, start_c: f64) -> VarMeta {
+            VarMeta::real(vr, name, desc)
+                .parameter(start_c + $crate::ZERO_CELSIUS)
+                .units("K", "degC")
+        }
+        [
+            Var::new(p(100, "d", "Wire diameter [paper] 0.1 mm Flexinol", 1.0e-4, "m"), real_rw!($($path)+.d)),
+            Var::new(p(101, "L0", "Wire length [paper]", 0.340, "m"), real_rw!($($path)+.l0)),
+            Var::new(p(102, "Rc", "Wire resistance per length [paper]", 126.0, "Ohm/m"), real_rw!($($path)+.rc)),
+            Var::new(p(103, "rho", "NiTi density [lit] Flexinol", 6450.0, "kg/m3"), real_rw!($($path)+.rho)),
+            Var::new(
+                p(104, "i_max", "Current driver limit; the current input is clipped to [0, i_max] [paper]", 0.4, "A"),
+                real_rw!($($path)+.i_max),
+            ),
+            Var::new(
+                p(105, "cp", "Specific heat [lit] Flexinol 0.2 cal/(g.K); the paper's 109.57 is not used (docs/model-reference.md)", 837.0, "J/(kg.K)"),
+                real_rw!($($path)+.cp),
+            ),
+            Var::new(
+                p(106, "h", "Convection coefficient [lit] Elahinia; the paper's 16.45 is not used (docs/model-reference.md)", 150.0, "W/(m2.K)"),
+                real_rw!($($path)+.h),
+            ),
+            Var::new(pk(107, "Ta", "Ambient temperature [paper] 24 degC", 24.0), real_rw!($($path)+.ta)),
+            Var::new(pk(108, "Ms", "Martensite start temperature [paper] 62.26 degC", 62.26), real_rw!($($path)+.ms)),
+            Var::new(pk(109, "Mf", "Martensite finish temperature [paper] 35.86 degC", 35.86), real_rw!($($path)+.mf)),
+            Var::new(pk(110, "As", "Austenite start temperature [paper] 72.58 degC", 72.58), real_rw!($($path)+.a_s)),
+            Var::new(pk(111, "Af", "Austenite finish temperature [paper] 90 degC", 90.0), real_rw!($($path)+.af)),
+            Var::new(
+                VarMeta::real(112, "CA", "Stress influence coefficient, austenite [lit] Elahinia 10.3 MPa/K")
+                    .parameter(10.3e6)
+                    .units("Pa/K", "MPa/K"),
+                real_rw!($($path)+.ca),
+            ),
+            Var::new(
+                VarMeta::real(113, "CM", "Stress influence coefficient, martensite [lit] Elahinia 10.3 MPa/K")
+                    .parameter(10.3e6)
+                    .units("Pa/K", "MPa/K"),
+                real_rw!($($path)+.cm),
+            ),
+            Var::new(
+                VarMeta::real(114, "E", "Young's modulus [paper] 51.5 GPa").parameter(51.5e9).units("Pa", "GPa"),
+                real_rw!($($path)+.e),
+            ),
+            Var::new(
+                VarMeta::real(115, "Omega", "Phase transformation coefficient [paper] -2.06 GPa; -Omega/E = 4 % recoverable strain")
+                    .parameter(-2.06e9)
+                    .units("Pa", "GPa"),
+                real_rw!($($path)+.omega),
+            ),
+            Var::new(
+                VarMeta::real(116, "Theta", "Thermoelastic coefficient [paper*] printed 0.055 without unit, read as MPa/K")
+                    .parameter(0.055e6)
+                    .units("Pa/K", "MPa/K"),
+                real_rw!($($path)+.theta_t),
+            ),
+        ]
+    }};
+}

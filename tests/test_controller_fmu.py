@@ -1,4 +1,4 @@
-"""The packaged AnftsmcController.fmu through FMPy: §8.2 sample by sample, timing,
+"""The packaged AnftsmcController.fmu through FMPy: §9 sample by sample, timing,
 reset, FMU state across processes, independence, refused parameters; and the closed
 loop with the plant."""
 

@@ -1,6 +1,6 @@
 """HandMechanics.fmu, the "foreign" hand-mechanics FMU built with PythonFMU
 (tests/foreign/hand_mechanics.py): it builds reproducibly, validates in FMPy, does the
-physics of MODEL_SPEC §3.6/§9.1–§9.3 with numbers, reruns bit for bit after fmi2Reset and
+physics of docs/model-reference.md §1.4/§5–§3 with numbers, reruns bit for bit after fmi2Reset and
 after fmi2Set/DeSerializeFMUstate, and runs in libcosim.
 
 The FMU is built into a temporary folder (never dist/, whose every .fmu the generic FMU
@@ -27,7 +27,7 @@ from fmu import Fmu
 
 FOREIGN = Path(__file__).resolve().parent / "foreign"
 N = 5
-# §2.5 defaults and §9.1 inertias
+# §1.4 defaults and §5 inertias
 R, R_L, F_L0, K_S, C, L_M, G = 0.015, 0.010, 0.90, 200.0, 128.0, 0.015, 9.81
 J0 = (6.0e-5, 4.0e-5, 4.5e-5, 4.0e-5, 3.0e-5)
 K_C, C_C = 0.05, 1.0e-3
@@ -180,7 +180,7 @@ def test_interface(builds):
                       "g": "9.81", "n_sub": "5", "internal_contact": "false", "k_c": "0.05", "c_c": "0.001",
                       "object": "0"}
     assert [float(v[f"J0_{i}"].start) for i in range(1, N + 1)] == list(J0)
-    # sampled (§9.6): no output depends on an input
+    # sampled (§6): no output depends on an input
     assert len(md.outputs) == 6 * N and all(u.dependencies == [] for u in md.outputs)
     assert [u.variable.name for u in md.initialUnknowns] == [u.variable.name for u in md.outputs]
 
@@ -254,7 +254,7 @@ def test_internal_contact_settles_on_the_cylinder(fmu):
         assert abs(th[-1, i] - want) < 1e-6, (i, th[-1, i], want)
         assert bool(inst.get(f"contact_{i + 1}"))
         assert abs(inst.get(f"tau_contact_{i + 1}") + K_C * (want - tc)) < 1e-7
-    # §9.3 check values of the contact angles (deg): thumb 21.668243, others 29.940627
+    # §3 check values of the contact angles (deg): thumb 21.668243, others 29.940627
     assert abs(math.degrees(ang[0] + math.asin(rho / dist[0])) - 21.668243) < 1e-6
     assert abs(math.degrees(ang[1] + math.asin(rho / dist[1])) - 29.940627) < 1e-6
     inst.free()

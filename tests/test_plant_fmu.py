@@ -1,4 +1,4 @@
-"""The packaged SmaFingerPlant.fmu through FMPy: validation, §8.1, reset, FMU state,
+"""The packaged SmaFingerPlant.fmu through FMPy: validation, §9, reset, FMU state,
 serialization across processes, independence of instances, refused input."""
 
 import hashlib

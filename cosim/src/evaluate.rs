@@ -10,9 +10,10 @@ use crate::results::Results;
 #[derive(Clone, Debug, PartialEq)]
 pub enum Kind {
     /// Overshoot, settling time and steady-state error of a step in `reference` (several
-    /// windows: their means, unsettled steps counted as their window's length).
+    /// windows: their means, unsettled steps counted as their window's length). The band
+    /// is in the metric's unit unless it names its own; the steady-state window in s.
     Step {
-        band: f64,
+        band: Quantity,
         steady: f64,
     },
     /// RMSE and maximum |signal − reference|.
@@ -34,11 +35,14 @@ pub enum Kind {
     TrueFrom,
 }
 
+/// A number in a unit (None: the metric's reporting unit).
+pub type Quantity = (f64, Option<String>);
+
 #[derive(Clone, Debug, PartialEq)]
 pub enum Reference {
     Signal(String),
-    /// A constant, in the metric's unit.
-    Value(f64),
+    /// A constant.
+    Value(Quantity),
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -118,6 +122,20 @@ fn unit_of(r: &Results, signal: &str, want: Option<&str>) -> Result<(String, Con
     Ok((target, f))
 }
 
+/// A quantity given in its own unit, in the reporting unit of a signal whose FMU unit is
+/// `si`: an absolute value (`difference` false) or a difference such as a band.
+fn in_report_unit(q: &Quantity, si: &str, report: &str, difference: bool) -> Result<f64, String> {
+    let (x, unit) = q;
+    let Some(u) = unit else { return Ok(*x) };
+    if u == report {
+        return Ok(*x);
+    }
+    let to_si = crate::stimulus::to_si(u, Some(si))?;
+    let to_rep = to_display(si, report)?;
+    let f = |v: f64| to_rep(to_si(v));
+    Ok(if difference { f(*x) - f(0.0) } else { f(*x) })
+}
+
 fn converted(r: &Results, signal: &str, f: fn(f64) -> f64) -> Result<Vec<f64>, String> {
     Ok(r.need(signal)?.iter().map(|&x| f(x)).collect())
 }
@@ -151,6 +169,10 @@ impl Metric {
             ));
         };
         let (unit, f) = unit_of(r, first, self.unit.as_deref())?;
+        let si_unit = {
+            let i = r.names.iter().position(|x| x == first).unwrap_or(0);
+            r.units.get(i).and_then(|u| u.0.clone()).unwrap_or_default()
+        };
         let y = converted(r, first, f)?;
         let reference = || -> Result<Vec<f64>, String> {
             match &self.reference {
@@ -158,7 +180,11 @@ impl Metric {
                     let (_, g) = unit_of(r, s, Some(&unit))?;
                     converted(r, s, g)
                 }
-                Some(Reference::Value(v)) => Ok(vec![*v; n]),
+                Some(Reference::Value(q)) => {
+                    let v = in_report_unit(q, &si_unit, &unit, false)
+                        .map_err(|e| format!("metric \"{}\": reference {e}", self.name))?;
+                    Ok(vec![v; n])
+                }
                 None => Err(format!("metric \"{}\" needs a reference", self.name)),
             }
         };
@@ -186,11 +212,13 @@ impl Metric {
         match &self.kind {
             Kind::Step { band, steady } => {
                 let rf = reference()?;
+                let band = in_report_unit(band, &si_unit, &unit, true)
+                    .map_err(|e| format!("metric \"{}\": band {e}", self.name))?;
                 let (mut os, mut st, mut ss, mut unsettled) = (0.0, 0.0, 0.0, 0);
                 for w in &windows {
                     let r_new = rf[w.start.min(n - 1)];
                     let r_old = if w.start == 0 { y[0] } else { rf[w.start - 1] };
-                    let m = metrics::step_metrics(&y, r_old, r_new, w.clone(), *steady, *band, ts);
+                    let m = metrics::step_metrics(&y, r_old, r_new, w.clone(), *steady, band, ts);
                     os += m.overshoot;
                     ss += m.steady_state_error;
                     match m.settling_time {

@@ -1,6 +1,6 @@
 //! The co-simulation master: instantiate every component of a system, apply its
 //! parameter bindings and the run's start values, settle the connections in
-//! initialization mode, then step Jacobi (MODEL_SPEC §9.6): at every t_k all outputs are
+//! initialization mode, then step Jacobi (docs/model-reference.md §6): at every t_k all outputs are
 //! read, every input is set from them (and from the stimuli at k), then every component
 //! due at t_k steps from t_k. A component may step at a whole multiple of the base step
 //! (its OSP step-size hint); it is then due every m-th base step and its outputs hold in

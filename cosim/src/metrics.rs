@@ -1,4 +1,4 @@
-//! Metrics of recorded runs (MODEL_SPEC §7 and §9.7). Windows are half-open sample
+//! Metrics of recorded runs (docs/model-reference.md §10 and §10). Windows are half-open sample
 //! ranges [a, b); `ts` is the sampling period of the recording.
 
 use std::ops::Range;
@@ -38,9 +38,9 @@ pub struct StepMetrics {
 
 pub const SETTLING_BAND_DEG: f64 = 0.5;
 
-/// Step metrics of §7 for a step from r_old to r_new at sample `w.start`, over the
+/// Step metrics of §10 for a step from r_old to r_new at sample `w.start`, over the
 /// window w, with the steady-state error averaged over the last `ss_window_s` and the
-/// settling band `band` (0.5° in §7).
+/// settling band `band` (0.5° in §10).
 pub fn step_metrics(
     y: &[f64],
     r_old: f64,

@@ -1,6 +1,6 @@
 //! The packaged SmaWireActuator alone, driven by the tendon motion and the current
 //! recorded from a packaged SmaFingerPlant run, reproduces that run's wire to within the
-//! first-order-hold error of the drive (MODEL_SPEC §10): the temperature exactly (the heat
+//! first-order-hold error of the drive (docs/model-reference.md §8): the temperature exactly (the heat
 //! balance does not see the motion), R and sigma with an error that falls linearly with
 //! the drive's step. Through the importer, as any master would drive them.
 
@@ -108,7 +108,7 @@ fn the_actuator_reproduces_the_plants_wire_within_the_hold_error() {
         sigma.push((h, dr, ds));
     }
     let (_, dr5, ds5) = sigma[0];
-    // MODEL_SPEC §10 gives these figures for this drive: 0.021 in R and 44 MPa at 5 ms,
+    // docs/model-reference.md §8 gives these figures for this drive: 0.021 in R and 44 MPa at 5 ms,
     // then 8.7 MPa at 1 ms and 4.3 MPa at 0.5 ms
     assert!((dr5 - 0.021).abs() < 0.003, "max |dR| at 5 ms: {dr5}");
     assert!((ds5 - 44.0).abs() < 4.0, "max |dsigma| at 5 ms: {ds5} MPa");

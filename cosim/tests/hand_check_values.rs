@@ -1,4 +1,4 @@
-//! MODEL_SPEC §9.8 through the packaged FMUs, run by the general master from
+//! docs/model-reference.md §9 through the packaged FMUs, run by the general master from
 //! dist/SmaHand.ssp (built by `smafmu build`).
 
 use cosim::{simulate, Literal, RunSpec, StartValue, System};

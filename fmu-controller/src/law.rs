@@ -1,6 +1,6 @@
-//! ANFTSMC with the variable-gain ESO, and ESMC with the linear ESO (MODEL_SPEC §4),
+//! ANFTSMC with the variable-gain ESO, and ESMC with the linear ESO (docs/model-reference.md §2),
 //! in plain Rust. Every quantity here is in degrees (deg, deg/s, deg/s², deg/s³):
-//! the fractional powers make the law unit-dependent (§4.1).
+//! the fractional powers make the law unit-dependent (§2.1).
 
 /// Controller kind (Integer parameter `kind`).
 pub const KIND_ANFTSMC: i32 = 0;
@@ -48,7 +48,7 @@ pub struct Gains {
 }
 
 impl Default for Gains {
-    /// The spec's defaults (§4.3–§4.6, §4.10).
+    /// The spec's defaults (§2.3–§2.6, §2.11).
     fn default() -> Self {
         Gains {
             kind: KIND_ANFTSMC,
@@ -83,7 +83,7 @@ impl Default for Gains {
 }
 
 impl Gains {
-    /// §4.11, with messages naming the parameter, its value and the rule.
+    /// §2.10, with messages naming the parameter, its value and the rule.
     pub fn validate(&self) -> Result<(), String> {
         let g = self;
         let reals = [
@@ -117,7 +117,7 @@ impl Gains {
             if !v.is_finite() {
                 return Err(format!("{n} = {v}: every parameter must be finite"));
             }
-            // Beyond §4.11: keeps every term of the law finite in double precision.
+            // Beyond §2.10: keeps every term of the law finite in double precision.
             if v.abs() > MAX_MAGNITUDE {
                 return Err(format!(
                     "{n} = {v}: magnitude above {MAX_MAGNITUDE:e} (the law would overflow)"
@@ -133,7 +133,7 @@ impl Gains {
                 g.beta1, g.beta2, g.beta3
             ));
         }
-        // §4.11: every gain is > 0 except these, which have rules of their own below.
+        // §2.10: every gain is > 0 except these, which have rules of their own below.
         const OWN_RULES: [&str; 7] = [
             "vgeso_omega",
             "beta1",
@@ -209,7 +209,7 @@ pub fn spow(x: f64, a: f64) -> f64 {
 }
 
 /// sat() of eq. (24), product reading (default) or exponent reading with the
-/// overflow cap of §4.12; continuous at |s| = sδ thanks to the division by tanh(1).
+/// overflow cap of §2.9; continuous at |s| = sδ thanks to the division by tanh(1).
 #[inline]
 pub fn sat(s: f64, psi: f64, s_delta: f64, reading: i32) -> f64 {
     let a = s.abs();
@@ -356,7 +356,7 @@ impl Controller {
         k.w3 * (r - z[0]) - k.w2x3 * z[1] - k.wx3 * z[2]
     }
 
-    /// §4.8: initialise from the first measurement y0 (and, in bypass mode, the
+    /// §2.7: initialise from the first measurement y0 (and, in bypass mode, the
     /// reference tuple at t0); computes u_0.
     pub fn init(&mut self, y0: f64, bypass: RefTuple) {
         self.derive();
@@ -373,7 +373,7 @@ impl Controller {
         self.law(reference);
     }
 
-    /// §4.9: one 5 ms sample with measurement y_k, set point r_k and (bypass) the
+    /// §2.8: one 5 ms sample with measurement y_k, set point r_k and (bypass) the
     /// reference tuple at t_k. Updates u to u_{k+1}.
     #[inline]
     pub fn step(&mut self, y: f64, r: f64, bypass: RefTuple) {
@@ -419,7 +419,7 @@ impl Controller {
         self.law(reference);
     }
 
-    /// §4.5 (ANFTSMC) or §4.6 (ESMC): sets u and the diagnostics.
+    /// §2.5 (ANFTSMC) or §2.6 (ESMC): sets u and the diagnostics.
     #[inline]
     fn law(&mut self, reference: RefTuple) {
         let g = &self.g;

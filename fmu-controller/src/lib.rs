@@ -1,10 +1,10 @@
 //! AnftsmcController: the ANFTSMC + VGESO controller of Li et al. (2024) and its ESMC
-//! (sliding mode + linear ESO) comparison, MODEL_SPEC §4, as an FMI 2.0 Co-Simulation
+//! (sliding mode + linear ESO) comparison, docs/model-reference.md §2, as an FMI 2.0 Co-Simulation
 //! FMU sampled at 200 Hz.
 //!
 //! Signals at the FMI boundary are SI (rad, rad/s, ...) with degree display units, so
 //! the FMU connects directly to the plant's outputs; the law itself runs in degrees
-//! (§4.1), and its degree-based constants (eps_a, ea_min, g_hat) carry degree units.
+//! (§2.1), and its degree-based constants (eps_a, ea_min, g_hat) carry degree units.
 
 pub mod law;
 
@@ -231,7 +231,7 @@ pub static VARIABLES: &[Var<AnftsmcController>] = &[
         real_rw!(c.g.eps_a),
     ),
     Var::new(
-        VarMeta::real(116, "g_hat", "Nominal input gain (ADRC b0) [chosen] 4000 deg/s3/A, MODEL_SPEC 4.2")
+        VarMeta::real(116, "g_hat", "Nominal input gain (ADRC b0) [chosen] 4000 deg/s3/A, docs/model-reference.md 2.2")
             .tunable(4000.0)
             .unit("deg/(s3.A)"),
         real_rw!(c.g.g_hat),

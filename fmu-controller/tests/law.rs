@@ -1,4 +1,4 @@
-//! MODEL_SPEC §8.2 check values sample by sample, and properties of the law.
+//! docs/model-reference.md §9 check values sample by sample, and properties of the law.
 
 use fmu_controller::law::*;
 use std::f64::consts::PI;

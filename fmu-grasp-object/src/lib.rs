@@ -1,6 +1,6 @@
-//! GraspObject: the object a five-finger hand grasps (MODEL_SPEC §9.3), as an FMI 2.0
+//! GraspObject: the object a five-finger hand grasps (docs/model-reference.md §3), as an FMI 2.0
 //! Co-Simulation FMU. Sampled: its outputs after the step from t_k are the contact law
-//! applied to the finger angles and rates at t_k, held until the next step (§9.6).
+//! applied to the finger angles and rates at t_k, held until the next step (§6).
 //!
 //! `object` is the model in plain Rust; this file is the variable table and the export.
 

@@ -1,4 +1,4 @@
-//! The objects a hand grasps and the finger-pad contact law (MODEL_SPEC §9.3), in plain
+//! The objects a hand grasps and the finger-pad contact law (docs/model-reference.md §3), in plain
 //! Rust. Angles in rad, lengths in m, torques in N·m.
 
 use std::f64::consts::FRAC_PI_2;
@@ -28,7 +28,7 @@ const fn deg(x: f64) -> f64 {
     x * (std::f64::consts::PI / 180.0)
 }
 
-/// The table of §9.3: sizes [paper], placement [chosen].
+/// The table of §3: sizes [paper], placement [chosen].
 pub const DEFAULT_SHAPES: [Shape; OBJECTS] = [
     Shape {
         radius: 0.0315,
@@ -51,7 +51,7 @@ pub const DEFAULT_SHAPES: [Shape; OBJECTS] = [
     },
 ];
 
-/// Contact law and the variation of the presented object (§9.3, §11).
+/// Contact law and the variation of the presented object (§3, §10).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Contact {
     pub k_c: f64,

@@ -1,4 +1,4 @@
-//! The contact law, the contact angles of MODEL_SPEC §9.3 and the parameter rules.
+//! The contact law, the contact angles of docs/model-reference.md §3 and the parameter rules.
 
 use fmi2::Model;
 use fmu_grasp_object::object::{Contact, DEFAULT_SHAPES, FINGERS};
@@ -12,7 +12,7 @@ fn deg(x: f64) -> f64 {
 fn contact_angles_are_the_check_values() {
     let c = Contact::default();
     let angle = |o: usize, i: usize| c.contact_angle(&DEFAULT_SHAPES[o], i).map(deg);
-    // (object, finger, deg) from §9.3
+    // (object, finger, deg) from §3
     for (o, i, want) in [
         (0, 0, 21.668243),
         (0, 1, 29.940627),

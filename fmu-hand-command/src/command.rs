@@ -1,4 +1,4 @@
-//! Postures and the grasp command of the five-finger hand (MODEL_SPEC §9.4), in plain
+//! Postures and the grasp command of the five-finger hand (docs/model-reference.md §4), in plain
 //! Rust. Angles in rad.
 
 use std::f64::consts::FRAC_PI_2;
@@ -26,7 +26,7 @@ pub struct Postures {
     pub seek: [[bool; FINGERS]; POSTURES],
 }
 
-/// The table of §9.4 [chosen].
+/// The table of §4 [chosen].
 pub const DEFAULT_POSTURES: Postures = Postures {
     target: [
         [0.0; FINGERS],

@@ -1,7 +1,7 @@
 //! HandCommand: the posture table and the close-until-touch-then-squeeze grasp command of
-//! the five-finger hand (MODEL_SPEC §9.4), as an FMI 2.0 Co-Simulation FMU. Sampled: its
+//! the five-finger hand (docs/model-reference.md §4), as an FMI 2.0 Co-Simulation FMU. Sampled: its
 //! references after the step from t_k come from the posture, angles and contacts at t_k
-//! and hold until the next step (§9.6).
+//! and hold until the next step (§6).
 //!
 //! `command` is the model in plain Rust; this file is the variable table and the export.
 

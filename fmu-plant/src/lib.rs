@@ -1,4 +1,4 @@
-//! SmaFingerPlant: the SMA-wire actuated finger of Li et al. (2024), MODEL_SPEC §2–§3,
+//! SmaFingerPlant: the SMA-wire actuated finger of Li et al. (2024), docs/model-reference.md §1.9–§1,
 //! as an FMI 2.0 Co-Simulation FMU.
 //!
 //! `physics` is the model in plain Rust; this file is its variable table (the single
@@ -122,16 +122,20 @@ static SIGNALS: &[Var<SmaFingerPlant>] = &[
         VarMeta::real(
             6,
             "tau_wire",
-            "Torque the wire applies to the joint, sigma*A*r (MODEL_SPEC 9.2)",
+            "Torque the wire applies to the joint, sigma*A*r (docs/model-reference.md 1.4)",
         )
         .output()
         .units("N.m", "mN.m"),
         real_ro!(|m| m.sigma() * m.plant.wire.d.area * m.plant.p.r),
     ),
     Var::new(
-        VarMeta::real(7, "F_wire", "Force in the wire, sigma*A (MODEL_SPEC 9.2)")
-            .output()
-            .unit("N"),
+        VarMeta::real(
+            7,
+            "F_wire",
+            "Force in the wire, sigma*A (docs/model-reference.md 1.4)",
+        )
+        .output()
+        .unit("N"),
         real_ro!(|m| m.sigma() * m.plant.wire.d.area),
     ),
     // Inputs, held constant over each communication step.
@@ -178,7 +182,7 @@ static SIGNALS: &[Var<SmaFingerPlant>] = &[
         .range(-10.0, 10.0),
         real_rw!(tau_ext),
     ),
-    // Parameters (MODEL_SPEC §2), each with its provenance tag: the wire's (the same
+    // Parameters (docs/model-reference.md §1.9), each with its provenance tag: the wire's (the same
     // rows as every model with a wire), then the joint's.
 ];
 
@@ -270,7 +274,7 @@ static JOINT: &[Var<SmaFingerPlant>] = &[
         VarMeta::integer(
             127,
             "n_sub",
-            "RK4 substeps per 5 ms of communication step [chosen] (MODEL_SPEC 3.10)",
+            "RK4 substeps per 5 ms of communication step [chosen] (docs/model-reference.md 1.7)",
         )
         .parameter(5.0)
         .range(1.0, 10000.0),
@@ -291,7 +295,7 @@ static JOINT: &[Var<SmaFingerPlant>] = &[
         VarMeta::real(
             201,
             "delta_pre",
-            "Pre-tension coupling offset that makes theta0 the rest angle (MODEL_SPEC 3.4)",
+            "Pre-tension coupling offset that makes theta0 the rest angle (docs/model-reference.md 1.3)",
         )
         .calculated_parameter()
         .units("rad", "deg"),
@@ -389,7 +393,7 @@ impl Model for SmaFingerPlant {
     fn warning(&self) -> Option<String> {
         (self.plant.p.n_sub < 2).then(|| {
             format!(
-                "n_sub = {}: below the hard minimum 2 of MODEL_SPEC 3.10; one RK4 step per 5 ms exceeds the \
+                "n_sub = {}: below the hard minimum 2 of docs/model-reference.md 1.7; one RK4 step per 5 ms exceeds the \
                  stability limit of the -720 1/s damper mode and diverges",
                 self.plant.p.n_sub
             )

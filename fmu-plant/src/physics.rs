@@ -1,4 +1,4 @@
-//! The SMA-wire finger plant of MODEL_SPEC §3, in plain Rust (no FFI): the wire of
+//! The SMA-wire finger plant of docs/model-reference.md §1, in plain Rust (no FFI): the wire of
 //! `sma_physics::wire` driving a spring-loaded joint through a pulley, with the coupling
 //! offset, the added fingertip mass and the external torque.
 //!
@@ -29,7 +29,7 @@ pub struct Params {
 }
 
 impl Default for Params {
-    /// The spec's values (§2). The FMU's start values come from its variable table;
+    /// The spec's values (§1.9). The FMU's start values come from its variable table;
     /// a unit test checks that the two agree.
     fn default() -> Self {
         Params {
@@ -49,7 +49,7 @@ impl Default for Params {
     }
 }
 
-/// Quantities of the joint derived from the parameters once (§2.5, §3.4).
+/// Quantities of the joint derived from the parameters once (§1.4, §1.3).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Derived {
     pub e_r_l0: f64,
@@ -67,12 +67,12 @@ pub struct Held {
     pub i: f64,
     pub m_l: f64,
     pub delta_cmd: f64,
-    /// External joint torque, flexion positive (MODEL_SPEC §9.2): a contact, a user's load.
+    /// External joint torque, flexion positive (docs/model-reference.md §1.4): a contact, a user's load.
     pub tau_ext: f64,
 }
 
 impl Params {
-    /// §3.11: the wire's rules, then the joint's, with messages that name the parameter,
+    /// §1.10: the wire's rules, then the joint's, with messages that name the parameter,
     /// its value and the rule.
     pub fn validate(&self) -> Result<(), String> {
         self.wire.validate()?;
@@ -133,13 +133,13 @@ impl Params {
             c_theta: self.c * self.r * self.r,
             delta_pre: 0.0,
         };
-        // §3.4: the offset that makes θ0 the static rest angle at R = 1, T = Ta, no load.
+        // §1.3: the offset that makes θ0 the static rest angle at R = 1, T = Ta, no load.
         let tau_l0 = self.load_torque(self.theta0, 0.0);
         d.delta_pre = (sigma_ref - tau_l0 / (w.area * self.r)) / e_r_l0 - self.theta0;
         d
     }
 
-    /// τ_l of §3.6.
+    /// τ_l of §1.4.
     #[inline(always)]
     pub fn load_torque(&self, theta: f64, m_l: f64) -> f64 {
         // one sincos call: the trigonometry dominates the cost of a right-hand side
@@ -181,7 +181,7 @@ impl Plant {
         self.d = self.p.derive(&self.wire.d);
     }
 
-    /// §3.9 initial state: T = Ta, θ = θ0, θ̇ = 0, R = 1, δ = δ_pre; memories by §3.8.
+    /// §1.7 initial state: T = Ta, θ = θ0, θ̇ = 0, R = 1, δ = δ_pre; memories by §1.6.
     pub fn reset_state(&mut self) {
         self.derive();
         self.x = [self.p.wire.ta, self.p.theta0, 0.0, 1.0, self.d.delta_pre];
@@ -195,14 +195,14 @@ impl Plant {
         self.mem = self.wire.memories(self.x[0], ev.sigma, self.x[3]);
     }
 
-    /// σ_trial of §3.3.
+    /// σ_trial of §1.2.
     #[inline(always)]
     pub fn sigma_trial(&self, x: &State) -> f64 {
         self.wire
             .sigma_trial(self.d.sigma_ref, self.d.e_r_l0 * (x[1] + x[4]), x[3], x[0])
     }
 
-    /// σ, taut and the explicit driving rates at x (§3.3, §3.7).
+    /// σ, taut and the explicit driving rates at x (§1.2, §1.5).
     #[inline(always)]
     fn drive(&self, x: &State, t_dot: f64, delta_dot: f64) -> (Eval, f64, f64) {
         let eps_dot = -self.p.r * (x[2] + delta_dot) / self.p.wire.l0;
@@ -220,7 +220,7 @@ impl Plant {
         .0
     }
 
-    /// The right-hand side f(x) of §3.9, with the memories frozen.
+    /// The right-hand side f(x) of §1.7, with the memories frozen.
     #[inline(always)]
     pub fn rhs(&self, x: &State, u: &Held) -> State {
         let p = &self.p;
@@ -240,7 +240,7 @@ impl Plant {
         sma_physics::wire::substeps(h, self.p.n_sub)
     }
 
-    /// One classical RK4 substep (§3.9), then clamp R and update the memories.
+    /// One classical RK4 substep (§1.7), then clamp R and update the memories.
     /// Returns the mode and tautness at the new state, for event logging.
     #[inline(always)]
     pub fn substep(&mut self, u: &Held, h: f64) -> Eval {
@@ -266,7 +266,7 @@ impl Plant {
         ev
     }
 
-    /// The held inputs of §3.9 (and §9.2) from the raw input values.
+    /// The held inputs of §1.7 (and §1.4) from the raw input values.
     pub fn held(&self, current: f64, load_mass: f64, slack: f64, tau_ext: f64) -> Held {
         Held {
             i: clip(current, 0.0, self.p.wire.i_max),

@@ -1,4 +1,4 @@
-//! Physics of MODEL_SPEC §3 checked with numbers: §8.1 check values, closed forms,
+//! Physics of docs/model-reference.md §1 checked with numbers: §9 check values, closed forms,
 //! energy balance, hysteresis, convergence, validation rules.
 
 use fmi2::{Events, Model};
@@ -19,7 +19,7 @@ fn close(got: f64, want: f64, what: &str, t: f64) {
     );
 }
 
-/// Step the FMU model with the §8.1 open-loop input and return the state at each k.
+/// Step the FMU model with the §9 open-loop input and return the state at each k.
 fn open_loop(n_steps: usize, current: impl Fn(usize) -> f64) -> Vec<SmaFingerPlant> {
     let mut m = fmi2::values::start_model::<SmaFingerPlant>();
     m.validate().unwrap();
@@ -135,7 +135,7 @@ fn table_starts_equal_spec_defaults() {
     assert_eq!(m.plant.p, Params::default());
 }
 
-/// §3.5 closed form: T_ss = Ta + i²Rc/(h·Ac); 452 °C at 0.4 A and 131 °C at 0.2 A.
+/// §1.1 closed form: T_ss = Ta + i²Rc/(h·Ac); 452 °C at 0.4 A and 131 °C at 0.2 A.
 #[test]
 fn steady_state_temperature() {
     for (i, want_c) in [(0.4, 452.0), (0.2, 131.0)] {
@@ -206,7 +206,7 @@ fn hysteresis_loop() {
     );
 }
 
-/// Convergence under substep refinement (§3.10), against n_sub = 200 over a 12 s run
+/// Convergence under substep refinement (§1.7), against n_sub = 200 over a 12 s run
 /// with pulses and a slack event. Past n_sub = 2 the error is set by the non-smooth
 /// events (branch switches at substep boundaries), not by RK4's h⁴, so the check is:
 /// refining from 2 helps, every n_sub ≥ 5 is within 0.01 deg, and n_sub = 1 (one RK4
@@ -272,7 +272,7 @@ fn branch_modes() {
     assert_eq!(m.plant.eval(&m.plant.x, &u0).mode, Mode::Cooling);
 }
 
-/// Every §3.11 rule refuses what it should, and names the parameter.
+/// Every §1.10 rule refuses what it should, and names the parameter.
 #[test]
 fn validation_rules() {
     let base = Params::default();

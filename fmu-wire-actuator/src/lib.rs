@@ -1,5 +1,5 @@
 //! SmaWireActuator: the SMA wire alone as an actuator for a user's own hand model
-//! (MODEL_SPEC §10): current and tendon motion in, wire force out. The wire's physics is
+//! (docs/model-reference.md §8): current and tendon motion in, wire force out. The wire's physics is
 //! `sma_physics::wire`, the same code the finger plant integrates.
 //!
 //! Sampled: within a step from t_k the tendon moves as x(t) = x_k + v_k (t − t_k)
@@ -35,7 +35,7 @@ pub struct SmaWireActuator {
     pub overstrained: bool,
 }
 
-/// The finger's preload F_l0·r_l/(A·r) with the finger's defaults (MODEL_SPEC §2.5).
+/// The finger's preload F_l0·r_l/(A·r) with the finger's defaults (docs/model-reference.md §1.4).
 pub const SIGMA_REF: f64 = 0.90 * 0.010 / (std::f64::consts::PI * 1.0e-4 * 1.0e-4 / 4.0 * 0.015);
 
 impl Default for SmaWireActuator {

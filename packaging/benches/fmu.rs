@@ -110,7 +110,7 @@ fn benches(c: &mut Criterion) {
         });
         g.finish();
 
-        // A 60 s open-loop run (MODEL_SPEC §8.1 input), instantiate to free.
+        // A 60 s open-loop run (docs/model-reference.md §9 input), instantiate to free.
         let mut g = c.benchmark_group("60 s open-loop plant run");
         g.sample_size(20);
         g.bench_function(BenchmarkId::from_parameter(&label), |b| {

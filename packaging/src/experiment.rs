@@ -284,7 +284,7 @@ pub struct Experiment {
     pub plots: Vec<PlotSpec>,
     pub claims: Vec<Claim>,
     pub observers: Option<(Vec<f64>, f64, [f64; 5])>,
-    /// kind = "hand": the §9.7 section, with windows where posture and object hold.
+    /// kind = "hand": the §10 section, with windows where posture and object hold.
     pub hand: bool,
     /// What the user set, for the report: (what, value).
     pub settings: Vec<(String, String)>,
@@ -371,7 +371,10 @@ impl Experiment {
         if step == Some(0.0) {
             return Err(at("step", "step", "must be > 0".into()));
         }
-        let ts = step.unwrap_or(sma_physics::TS);
+        // events are placed on the base step: the file's, else the system's
+        let ts = step
+            .or_else(|| cosim::System::load(&system).ok().and_then(|s| s.base_step))
+            .unwrap_or(sma_physics::TS);
         let mut settings = vec![("system".to_string(), f.system.clone())];
         if !observers_kind {
             settings.push(("duration".into(), format!("{duration} s")));
@@ -454,7 +457,8 @@ impl Experiment {
         let mut stimuli = Vec::new();
         for s in &f.stimulus {
             let field = format!("stimulus \"{}\"", s.target);
-            let err = |e: String| at(&field, &s.target, e);
+            let needle = format!("target = \"{}\"", s.target);
+            let err = |e: String| at(&field, &needle, e);
             let mut shapes = Vec::new();
             if let Some(c) = s.constant {
                 shapes.push(Shape::Constant(c));
@@ -525,7 +529,8 @@ impl Experiment {
         let mut metrics = Vec::new();
         for m in &f.metric {
             let field = format!("metric \"{}\"", m.name);
-            let err = |e: String| at(&field, &m.name, e);
+            let needle = format!("name = \"{}\"", m.name);
+            let err = |e: String| at(&field, &needle, e);
             let mut windows = Vec::new();
             if m.window.is_some() && m.windows.is_some() {
                 return Err(err("give window or windows, not both".into()));
@@ -542,28 +547,14 @@ impl Experiment {
                 }
                 windows.push((a, b));
             }
-            let q = |o: &Option<Quantity>, default: f64, what: &str| -> Result<f64, String> {
-                match o {
-                    None => Ok(default),
-                    Some(q) => {
-                        let (x, u) = split_unit(q)?;
-                        match (u.as_deref(), m.unit.as_deref()) {
-                            (None, _) => Ok(x),
-                            (Some(a), Some(b)) if a == b => Ok(x),
-                            (Some(a), _) if what == "time" && (a == "s" || a == "ms") => seconds(q),
-                            (Some("deg"), None) if what == "band" => Ok(x),
-                            (Some(a), b) => Err(format!(
-                                "the {what} is given in {a}, but the metric reports in {}",
-                                b.unwrap_or("the signal's display unit")
-                            )),
-                        }
-                    }
-                }
-            };
             let kind = match m.kind.as_str() {
                 "step" => Kind::Step {
-                    band: q(&m.band, 0.5, "band").map_err(err)?,
-                    steady: q(&m.steady, 2.0, "time").map_err(err)?,
+                    // a band with a unit is converted to the metric's unit when evaluated
+                    band: match &m.band {
+                        None => (0.5, Some("deg".to_string())),
+                        Some(q) => split_unit(q).map_err(err)?,
+                    },
+                    steady: m.steady.as_ref().map_or(Ok(2.0), finite_seconds).map_err(err)?,
                 },
                 "tracking" => Kind::Tracking,
                 "peak_error" => Kind::PeakError,
@@ -610,14 +601,8 @@ impl Experiment {
                         Literal::Integer(i) => i as f64,
                         _ => return Err(err("a reference is a signal or a number".into())),
                     };
-                    if let (Some(u), Some(mu)) = (&u, &m.unit) {
-                        if u != mu {
-                            return Err(err(format!(
-                                "the reference is in {u}, the metric reports in {mu}"
-                            )));
-                        }
-                    }
-                    Some(Reference::Value(x))
+                    // a value with a unit is converted to the metric's unit when evaluated
+                    Some(Reference::Value((x, u)))
                 }
             };
             metrics.push(Metric {
@@ -629,6 +614,22 @@ impl Experiment {
                 unit: m.unit.clone(),
                 informative: m.informative,
             });
+        }
+        if observers_kind {
+            let extra = [
+                ("stimulus", !f.stimulus.is_empty()),
+                ("controllers", f.controllers.is_some()),
+                ("variant", !f.variant.is_empty()),
+                ("metric", !f.metric.is_empty()),
+                ("start", !f.start.is_empty()),
+            ];
+            if let Some((field, _)) = extra.iter().find(|x| x.1) {
+                return Err(at(
+                    field,
+                    field,
+                    "an observers experiment drives the plant itself and computes its own metrics: remove it".into(),
+                ));
+            }
         }
         let observers = match (&f.kind, &f.observers) {
             (Some(k), Some(o)) if k == "observers" => {

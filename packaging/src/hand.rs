@@ -1,4 +1,4 @@
-//! The hand's report section (MODEL_SPEC §9.7, Exp. e): per window and finger the
+//! The hand's report section (docs/model-reference.md §10, Exp. e): per window and finger the
 //! settling of fixed targets and the contact and grip of seeking fingers, per grip window
 //! when the object is held, per window the hottest and most stressed wire; plots of the
 //! angles with references and contact marks, of the grip torques, and a drawing of the

@@ -59,13 +59,13 @@ fn ran_kind(r: &Results) -> Option<String> {
         .map(|s| s.to_string())
 }
 
-/// u = 0.2 - 0.2 cos(2 pi t / P) A at t_k, written as MODEL_SPEC 7.1 does (and as the
+/// u = 0.2 - 0.2 cos(2 pi t / P) A at t_k, written as docs/model-reference.md 10 does (and as the
 /// nominal model uses it).
 pub fn excitation(period: f64, k: usize, ts: f64) -> f64 {
     0.2 - 0.2 * (2.0 * std::f64::consts::PI * (k as f64 * ts) / period).cos()
 }
 
-/// The nominal model of §7.1 by RK4 with step Ts and u held, from [theta_0, 0, 0] (deg).
+/// The nominal model of §10 by RK4 with step Ts and u held, from [theta_0, 0, 0] (deg).
 pub fn nominal_model(theta0_deg: f64, u: &[f64], coef: [f64; 5], ts: f64) -> Vec<f64> {
     let [a0, a1, a2, a3, gn] = coef;
     let f = |x: [f64; 3], uk: f64| [x[1], x[2], a0 + a1 * x[0] + a2 * x[1] + a3 * x[2] + gn * uk];

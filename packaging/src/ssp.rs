@@ -5,8 +5,9 @@
 //!   simulate` apply those) and the system gets one system-level set with the same values
 //!   under `component.variable` names (for FMPy, which applies only the `parameter_set`
 //!   passed to `simulate_ssp`: read it with `fmpy.ssp.ssd.read_ssd`);
-//! * only values that differ from the FMUs' own start values are written, and no Boolean
-//!   `false` (FMPy 0.3.32 reads that literal as true);
+//! * the values are the system's own settings (some may equal an FMU's start value, e.g.
+//!   the index finger's inertia), and no Boolean `false` (FMPy 0.3.32 reads that literal
+//!   as true);
 //! * connectors are declared, typed, for connected variables only (libcosim needs the
 //!   types; FMPy mis-wires a declared input that has no connection), so an unconnected
 //!   input keeps the start value its binding gives it in every tool;

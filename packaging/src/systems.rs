@@ -40,11 +40,11 @@ pub const CONTROLLER: &str = "AnftsmcController";
 pub const OBJECT: &str = "GraspObject";
 pub const COMMAND: &str = "HandCommand";
 
-/// The finger loop of MODEL_SPEC §4.9, holding a 20° set point (as in Exp. c).
+/// The finger loop of docs/model-reference.md §2.8, holding a 20° set point (as in Exp. c).
 pub fn finger_loop() -> SystemDef {
     SystemDef {
         name: "SmaFingerLoop",
-        description: "SMA finger plant with its ANFTSMC/ESMC controller, Jacobi loop of MODEL_SPEC 4.9, set point 20 deg",
+        description: "SMA finger plant with its ANFTSMC/ESMC controller, Jacobi loop of docs/model-reference.md 2.8, set point 20 deg",
         parts: vec![
             part("plant", PLANT, vec![]),
             part(
@@ -61,7 +61,7 @@ pub fn finger_loop() -> SystemDef {
     }
 }
 
-/// Exp. a (MODEL_SPEC §7.1): the plant open loop and both observers watching it. The
+/// Exp. a (docs/model-reference.md §10): the plant open loop and both observers watching it. The
 /// current drives the plant and, as the applied current, both observers (stimuli).
 pub fn finger_observers() -> SystemDef {
     let observer = |kind: i64| {
@@ -73,7 +73,7 @@ pub fn finger_observers() -> SystemDef {
     SystemDef {
         name: "SmaFingerObservers",
         description: "SMA finger plant open loop, observed by the VGESO (kind 0) and the LESO (kind 1) of the \
-                      controller FMU fed the applied current (MODEL_SPEC 7.1, Exp. a)",
+                      controller FMU fed the applied current (docs/model-reference.md 10, Exp. a)",
         parts: vec![
             part("plant", PLANT, vec![]),
             part("vgeso", CONTROLLER, observer(0)),
@@ -88,11 +88,11 @@ pub fn finger_observers() -> SystemDef {
 }
 
 pub const FINGERS: [&str; 5] = ["thumb", "index", "middle", "ring", "little"];
-/// MODEL_SPEC §9.1: the finger inertias [chosen].
+/// docs/model-reference.md §5: the finger inertias [chosen].
 pub const J0: [f64; 5] = [6.0e-5, 4.0e-5, 4.5e-5, 4.0e-5, 3.0e-5];
 
-/// The five-finger hand of MODEL_SPEC §9: five plants, five controllers, the grasp
-/// command and the grasped object, wired as §9.5. By default it runs the cylindrical grip
+/// The five-finger hand of docs/model-reference.md §5: five plants, five controllers, the grasp
+/// command and the grasped object, wired as §5. By default it runs the cylindrical grip
 /// of the cylinder.
 pub fn hand() -> SystemDef {
     let mut parts = Vec::new();
@@ -130,7 +130,7 @@ pub fn hand() -> SystemDef {
     ));
     SystemDef {
         name: "SmaHand",
-        description: "The five-finger SMA prosthetic hand of MODEL_SPEC 9: five plants, five ANFTSMC controllers, the \
+        description: "The five-finger SMA prosthetic hand of docs/model-reference.md 5: five plants, five ANFTSMC controllers, the \
                       grasp command and the grasped object (by default the cylindrical grip of the 63 mm cylinder)",
         parts,
         connections,

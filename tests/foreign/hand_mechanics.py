@@ -1,14 +1,13 @@
 """HandMechanics: the mechanics of a five-finger hand as a PythonFMU co-simulation slave.
 
-The "foreign hand model" a user brings to the project's SmaWireActuator FMUs (MODEL_SPEC
-§10): five independent finger joints with the joint dynamics, return spring and added mass
-of §3.6, the external torque port of §9.2 and, off by default, the finger-pad contact of
-§9.3 evaluated inside the integrator. Wire force in, tendon motion out:
+The "foreign hand model" a user brings to the project's SmaWireActuator FMUs (docs/model-reference.md §8): five independent finger joints with the joint dynamics, return spring and added mass
+of §1.4, the external torque port of §1.4 and, off by default, the finger-pad contact of
+§3 evaluated inside the integrator. Wire force in, tendon motion out:
 
     J_i·θ̈_i = F_wire_i·r − τ_l(θ_i) − c_θ·θ̇_i + τ_ext_i (+ τ_contact_i)
     τ_l(θ)  = [(F_l0 + k_s·r_l·sin θ)·r_l + m_L·g·L_m]·cos θ,   J_i = J0_i + m_L·L_m²,  c_θ = c·r²
 
-Sampled (§9.6): the outputs after a step are functions of the state at the end of that step
+Sampled (§6): the outputs after a step are functions of the state at the end of that step
 (no direct feed-through); the inputs are held over the step. Integration: classical RK4 with
 n_sub·ceil(h / 5 ms) equal substeps, h / 5 ms snapped to an integer when within 1e-9 of one
 (the rule of the project's plant), so every communication step size works.
@@ -40,15 +39,15 @@ from pythonfmu.enums import Fmi2Status
 
 FINGERS = ("thumb", "index", "middle", "ring", "little")
 N = len(FINGERS)
-TS_REF = 0.005  # the 5 ms that n_sub refers to (§2.6)
-J0_DEFAULT = (6.0e-5, 4.0e-5, 4.5e-5, 4.0e-5, 3.0e-5)  # §9.1
+TS_REF = 0.005  # the 5 ms that n_sub refers to (§1.7)
+J0_DEFAULT = (6.0e-5, 4.0e-5, 4.5e-5, 4.0e-5, 3.0e-5)  # §5
 
 
 def _deg(x):
     return x * (math.pi / 180.0)
 
 
-# §9.3: object code -> (radius ρ [m], per finger: distance D_i [m], angle φ_i [rad], can touch)
+# §3: object code -> (radius ρ [m], per finger: distance D_i [m], angle φ_i [rad], can touch)
 OBJECTS = {
     1: (0.0315, (0.060, 0.055, 0.055, 0.055, 0.055), tuple(map(_deg, (-10.0, -5.0, -5.0, -5.0, -5.0))),
         (True,) * N),
@@ -111,8 +110,8 @@ DISCRETE_OUT = dict(causality=Fmi2Causality.output, variability=Fmi2Variability.
 
 class HandMechanics(Fmi2Slave):
     author = "SMA finger FMU project (test side)"
-    description = ("Five finger joints of MODEL_SPEC §3.6/§9.1 with return springs, external torque port and "
-                   "optional §9.3 contact; wire force in, tendon motion out (for SmaWireActuator, §10)")
+    description = ("Five finger joints of docs/model-reference.md §1.4/§5 with return springs, external torque port and "
+                   "optional §3 contact; wire force in, tendon motion out (for SmaWireActuator, §8)")
     version = "1.0"
     license = "Same as the project"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=TS_REF)
@@ -133,7 +132,7 @@ class HandMechanics(Fmi2Slave):
                       description=f"External torque on the {FINGERS[i - 1]} joint, + = flexion", **INPUT))
         self.object = 0
         reg(Integer("object", description="Presented object for internal_contact: 0 none, 1 cylinder, 2 sphere, "
-                                          "3 ball (§9.3)", causality=Fmi2Causality.input,
+                                          "3 ball (§3)", causality=Fmi2Causality.input,
                     variability=Fmi2Variability.discrete))
 
         # --- parameters (fixed: read at fmi2ExitInitializationMode) ---
@@ -151,7 +150,7 @@ class HandMechanics(Fmi2Slave):
             reg(RealU(name, unit=unit, description=desc, **PARAM))
         for i in range(1, N + 1):
             setattr(self, f"J0_{i}", J0_DEFAULT[i - 1])
-            reg(RealU(f"J0_{i}", unit="kg.m2", description=f"Inertia of the {FINGERS[i - 1]} (§9.1)", **PARAM))
+            reg(RealU(f"J0_{i}", unit="kg.m2", description=f"Inertia of the {FINGERS[i - 1]} (§5)", **PARAM))
         for i in range(1, N + 1):
             setattr(self, f"load_mass_{i}", 0.0)
             reg(RealU(f"load_mass_{i}", unit="kg", display_unit="g",
@@ -163,7 +162,7 @@ class HandMechanics(Fmi2Slave):
         self.n_sub = 5
         reg(Integer("n_sub", description="RK4 substeps per 5 ms of communication step", **PARAM))
         self.internal_contact = False
-        reg(Boolean("internal_contact", description="Apply the §9.3 contact of input `object` inside the "
+        reg(Boolean("internal_contact", description="Apply the §3 contact of input `object` inside the "
                                                     "integrator (added to tau_ext)", **PARAM))
         contact = (
             ("k_c", 0.05, "N.m/rad", "Contact stiffness of the finger pad"),
@@ -332,7 +331,7 @@ class HandMechanics(Fmi2Slave):
             self.log("HandMechanics: doStep before fmi2ExitInitializationMode", status=Fmi2Status.error)
             return False
         if int(self.object) not in self._theta_c:
-            self.log(f"HandMechanics: object = {self.object} is not a code of §9.3 (0..3)", status=Fmi2Status.error)
+            self.log(f"HandMechanics: object = {self.object} is not a code of §3 (0..3)", status=Fmi2Status.error)
             return False
         if not (step_size > 0.0 and math.isfinite(step_size)):
             self.log(f"HandMechanics: step size {step_size} must be > 0", status=Fmi2Status.error)
@@ -361,7 +360,7 @@ class HandMechanics(Fmi2Slave):
         self._om = [float(x) for x in internal["omega"]]
         self._publish()
 
-    # modelDescription: units, the §9.6 "no direct feed-through" dependencies, the
+    # modelDescription: units, the §6 "no direct feed-through" dependencies, the
     # InitialUnknowns PythonFMU leaves out, and no build time (reproducible builds).
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})

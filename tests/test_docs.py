@@ -1,0 +1,62 @@
+"""Every document the project cites is in the repository: no file names the
+specification that lives outside it, every relative link and every docs/ path resolves,
+and every section of the model reference that code or docs cite exists."""
+
+import re
+import subprocess
+import zipfile
+
+import pytest
+
+from fmu import ALL_FMUS, ROOT
+
+TEXT = re.compile(r"\.(rs|py|toml|html|sh|md|txt|yml|yaml|cfg)$")
+
+
+def tracked():
+    out = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    return [ROOT / f for f in out.split() if TEXT.search(f) and (ROOT / f).exists()]
+
+
+def sections():
+    text = (ROOT / "docs" / "model-reference.md").read_text()
+    return set(re.findall(r"^#{2,3} (\d+(?:\.\d+)?)\.?\s", text, re.M))
+
+
+def test_no_file_cites_the_outside_specification():
+    bad = [str(p.relative_to(ROOT)) for p in tracked() if "MODEL_SPEC" in p.read_text(errors="replace")]
+    assert not bad, f"these files cite a document users do not have: {bad}"
+
+
+def test_docs_paths_and_links_resolve():
+    missing = []
+    for p in tracked():
+        text = p.read_text(errors="replace")
+        for m in re.findall(r"\bdocs/[\w.-]+\.md\b", text):
+            if not (ROOT / m).exists():
+                missing.append((str(p.relative_to(ROOT)), m))
+        if p.suffix == ".md":
+            for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text):
+                if re.match(r"^[a-z]+://", target) or target.startswith(("results/", "dist/")):
+                    continue
+                if not (p.parent / target).exists():
+                    missing.append((str(p.relative_to(ROOT)), target))
+    assert not missing, missing
+
+
+def test_cited_sections_of_the_model_reference_exist():
+    have = sections()
+    assert {"1", "1.10", "2", "2.8", "5", "6", "8", "9", "10"} <= have
+    wrong = []
+    for p in tracked():
+        for sec in re.findall(r"model-reference\.md §(\d+(?:\.\d+)?)", p.read_text(errors="replace")):
+            if sec not in have:
+                wrong.append((str(p.relative_to(ROOT)), sec))
+    assert not wrong, wrong
+
+
+@pytest.mark.parametrize("path", ALL_FMUS, ids=[p.stem for p in ALL_FMUS])
+def test_the_shipped_fmus_cite_nothing_missing(path):
+    z = zipfile.ZipFile(path)
+    for name in ("modelDescription.xml", "documentation/index.html"):
+        assert "MODEL_SPEC" not in z.read(name).decode(), name

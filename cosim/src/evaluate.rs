@@ -33,6 +33,8 @@ pub enum Kind {
     /// Seconds from the window start after which a Boolean signal stays true to the
     /// window's end (None: false at the end).
     TrueFrom,
+    /// 1 if a Boolean signal is true at every sample of the window, else 0.
+    AllTrue,
 }
 
 /// A number in a unit (None: the metric's reporting unit).
@@ -332,6 +334,13 @@ impl Metric {
             Kind::ValueAt(t) => {
                 let k = ((t / ts).round() as usize).min(n - 1);
                 rows.push(row(self.name.clone(), &unit, Some(y[k])));
+            }
+            Kind::AllTrue => {
+                let b = r.need(first)?;
+                for w in &windows {
+                    let all = !w.is_empty() && b[w.clone()].iter().all(|&x| x != 0.0);
+                    rows.push(row(label("", w), "", Some(all as u8 as f64)));
+                }
             }
             Kind::FirstTrue | Kind::TrueFrom => {
                 let b = r.need(first)?;

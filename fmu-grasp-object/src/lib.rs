@@ -209,6 +209,17 @@ fn table() -> Vec<Var<GraspObject>> {
         bool_ro!(|m| m.out.held),
     ));
     v.push(Var::new(
+        VarMeta::real(
+            11,
+            "grip_min",
+            "Smallest grip torque over the fingers that can touch the presented object (0 when none is presented)",
+        )
+        .output()
+        .discrete()
+        .units("N.m", "mN.m"),
+        real_ro!(|m| m.out.grip_min),
+    ));
+    v.push(Var::new(
         VarMeta::integer(
             20,
             "object",
@@ -364,6 +375,7 @@ impl Model for GraspObject {
             v.boolean(c);
         }
         v.boolean(&mut self.out.held);
+        v.real(&mut self.out.grip_min);
     }
 
     fn restored(&mut self, initialized: bool) -> Result<(), String> {

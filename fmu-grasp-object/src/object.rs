@@ -81,6 +81,9 @@ pub struct Reaction {
     pub tau: [f64; FINGERS],
     pub contact: [bool; FINGERS],
     pub held: bool,
+    /// The smallest grip torque (−τ_i) over the fingers that can touch the object (0 when
+    /// nothing is presented).
+    pub grip_min: f64,
 }
 
 impl Contact {
@@ -104,6 +107,7 @@ impl Contact {
         let Some(s) = shape else { return r };
         let mut required = 0;
         let mut gripping = 0;
+        let mut grip_min = f64::INFINITY;
         for i in 0..FINGERS {
             let Some(tc) = self.contact_angle(s, i) else {
                 continue;
@@ -117,8 +121,10 @@ impl Contact {
             if -r.tau[i] >= self.tau_hold {
                 gripping += 1;
             }
+            grip_min = grip_min.min(-r.tau[i]);
         }
         r.held = required > 0 && gripping == required;
+        r.grip_min = if required > 0 { grip_min } else { 0.0 };
         r
     }
 

@@ -136,7 +136,8 @@ pub struct TableSpec {
 #[serde(deny_unknown_fields)]
 pub struct MetricSpec {
     pub name: String,
-    /// step, tracking, peak_error, rmse, control_tv, max, min, value_at, first_true, true_from
+    /// step, tracking, peak_error, rmse, control_tv, max, min, value_at, first_true, true_from,
+    /// all_true
     pub kind: String,
     pub signal: String,
     /// A recorded component.variable, or a value ("20 deg").
@@ -567,10 +568,11 @@ impl Experiment {
                 }
                 "first_true" => Kind::FirstTrue,
                 "true_from" => Kind::TrueFrom,
+                "all_true" => Kind::AllTrue,
                 k => {
                     return Err(err(format!(
                         "kind \"{k}\": use step, tracking, peak_error, rmse, control_tv, max, min, value_at, \
-                         first_true or true_from"
+                         first_true, true_from or all_true"
                     )))
                 }
             };

@@ -9,8 +9,10 @@ echo "==> cargo fmt --check"
 cargo fmt --all --check
 echo "==> cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --release -q -- -D warnings
-echo "==> packaging (dist/*.fmu, dist/SmaFingerLoop.ssp)"
-cargo run --release -q -p packaging -- build
+echo "==> HandMechanics.fmu (PythonFMU: the other exporter's hand for SmaWireHand.ssp)"
+"$PYTHON" tests/foreign/build_mechanics.py target/foreign
+echo "==> packaging (dist/*.fmu, dist/*.ssp)"
+cargo run --release -p packaging -- build --extra-fmu target/foreign/HandMechanics.fmu
 echo "==> cargo test (fuzzing: ${SMAFMU_FUZZ_SECONDS:-60} s per FMU)"
 cargo test --workspace --release -q
 echo "==> FMPy / libcosim tests"

@@ -138,7 +138,7 @@ def test_fmpy_ssp_master_on_the_hand_differs_only_by_its_first_step(tmp_path, po
     assert all(0 < v < 1.0 for v in worst.values()), worst
 
 
-def libcosim_run(path, stop, names):
+def libcosim_run(path, stop, names, step_ns=5_000_000):
     """libcosim on the unmodified .ssp; the recorded Real values at samples 1..N."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimEnums import CosimVariableType
@@ -146,7 +146,7 @@ def libcosim_run(path, stop, names):
     from libcosimpy.CosimObserver import CosimObserver
 
     log_output_level(CosimLogLevel.WARNING)
-    ex = CosimExecution.from_ssp_file(ssp_path=str(path), step_size=5_000_000)  # ns
+    ex = CosimExecution.from_ssp_file(ssp_path=str(path), step_size=step_ns)
     idx = {s.name.decode(): s.index for s in ex.slave_infos()}
     obs = CosimObserver.create_time_series()
     ex.add_observer(obs)
@@ -156,7 +156,7 @@ def libcosim_run(path, stop, names):
         vrs = {v.name.decode(): v.reference for v in ex.slave_variables(idx[comp])}
         refs[name] = (idx[comp], vrs[var])
         obs.start_time_series(idx[comp], vrs[var], CosimVariableType.REAL)
-    n = int(round(stop / 0.005))
+    n = int(round(stop * 1e9 / step_ns))
     assert ex.simulate_until(int(round(stop * 1e9)))
     out = {}
     for name, (s, vr) in refs.items():

@@ -214,8 +214,16 @@ impl Fmu {
         // SAFETY: loading an FMU's library is what an importer does; its symbols are
         // the FMI 2.0 functions with the standard signatures.
         unsafe {
-            let lib =
-                libloading::Library::new(&so).map_err(|e| format!("{}: {e}", so.display()))?;
+            let lib = libloading::Library::new(&so).map_err(|e| {
+                let hint = if md.co_simulation.needs_execution_tool {
+                    " (the FMU declares needsExecutionTool: it needs its tool in this process, e.g. a \
+                     PythonFMU needs a Python host: run it from FMPy or the smafmu Python package, or \
+                     preload libpython with LD_PRELOAD and put pythonfmu on PYTHONPATH)"
+                } else {
+                    ""
+                };
+                format!("{}: {e}{hint}", so.display())
+            })?;
             macro_rules! sym {
                 ($n:literal) => {
                     *lib.get(concat!($n, "\0").as_bytes())

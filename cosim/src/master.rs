@@ -4,7 +4,8 @@
 //! read, every input is set from them (and from the stimuli at k), then every component
 //! due at t_k steps from t_k. A component may step at a whole multiple of the base step
 //! (its OSP step-size hint); it is then due every m-th base step and its outputs hold in
-//! between. With every FMU sampled, any Jacobi master gives the same bits.
+//! between: its outputs are read only at its own communication points. With every FMU
+//! sampled, any Jacobi master gives the same bits.
 
 use std::collections::HashMap;
 use std::ffi::c_int;
@@ -755,7 +756,13 @@ impl<'s> Simulation<'s> {
         let mut first_step = vec![true; comps.len()];
         for k in 0..=n {
             let t = t0 + k as f64 * base;
+            // A component's outputs are read at its own communication points only: after
+            // a step of m base steps they become visible when that step ends, and hold
+            // (sampled) until its next one.
             for c in comps.iter_mut() {
+                if !(k as u64).is_multiple_of(c.every) {
+                    continue;
+                }
                 if !c.link_r.0.is_empty() {
                     c.slave.get_reals(&c.link_r.0, &mut c.link_r.1)?;
                 }
@@ -803,21 +810,29 @@ impl<'s> Simulation<'s> {
                 }
             }
             cols[0].push(t);
+            // recorded values likewise: read at the component's communication points, held between
             for c in comps.iter_mut() {
+                let due = (k as u64).is_multiple_of(c.every);
                 if !c.rec_r.0.is_empty() {
-                    c.slave.get_reals(&c.rec_r.0, &mut c.rec_r.1)?;
+                    if due {
+                        c.slave.get_reals(&c.rec_r.0, &mut c.rec_r.1)?;
+                    }
                     for (x, &col) in c.rec_r.1.iter().zip(&c.rec_r.2) {
                         cols[col].push(*x);
                     }
                 }
                 if !c.rec_i.0.is_empty() {
-                    c.slave.get_integers(&c.rec_i.0, &mut c.rec_i.1)?;
+                    if due {
+                        c.slave.get_integers(&c.rec_i.0, &mut c.rec_i.1)?;
+                    }
                     for (x, &col) in c.rec_i.1.iter().zip(&c.rec_i.2) {
                         cols[col].push(*x as f64);
                     }
                 }
                 if !c.rec_b.0.is_empty() {
-                    c.slave.get_booleans(&c.rec_b.0, &mut c.rec_b.1)?;
+                    if due {
+                        c.slave.get_booleans(&c.rec_b.0, &mut c.rec_b.1)?;
+                    }
                     for (x, &col) in c.rec_b.1.iter().zip(&c.rec_b.2) {
                         cols[col].push((*x != 0) as u8 as f64);
                     }

@@ -77,33 +77,34 @@ pub struct FmiModelDescription {
     pub default_experiment: Option<XDefaultExperiment>,
     #[serde(rename = "ModelVariables")]
     pub model_variables: ModelVariables,
-    #[serde(rename = "ModelStructure")]
+    #[serde(rename = "ModelStructure", default)]
     pub model_structure: ModelStructure,
 }
 
+/// Every capability flag defaults to false when a foreign FMU leaves it out (FMI 2.0).
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct CoSimulation {
     #[serde(rename = "@modelIdentifier")]
     pub model_identifier: String,
-    #[serde(rename = "@needsExecutionTool")]
+    #[serde(rename = "@needsExecutionTool", default)]
     pub needs_execution_tool: bool,
-    #[serde(rename = "@canHandleVariableCommunicationStepSize")]
+    #[serde(rename = "@canHandleVariableCommunicationStepSize", default)]
     pub can_handle_variable_communication_step_size: bool,
-    #[serde(rename = "@canInterpolateInputs")]
+    #[serde(rename = "@canInterpolateInputs", default)]
     pub can_interpolate_inputs: bool,
-    #[serde(rename = "@maxOutputDerivativeOrder")]
+    #[serde(rename = "@maxOutputDerivativeOrder", default)]
     pub max_output_derivative_order: u32,
-    #[serde(rename = "@canRunAsynchronuously")]
+    #[serde(rename = "@canRunAsynchronuously", default)]
     pub can_run_asynchronuously: bool,
-    #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess")]
+    #[serde(rename = "@canBeInstantiatedOnlyOncePerProcess", default)]
     pub can_be_instantiated_only_once_per_process: bool,
-    #[serde(rename = "@canNotUseMemoryManagementFunctions")]
+    #[serde(rename = "@canNotUseMemoryManagementFunctions", default)]
     pub can_not_use_memory_management_functions: bool,
-    #[serde(rename = "@canGetAndSetFMUstate")]
+    #[serde(rename = "@canGetAndSetFMUstate", default)]
     pub can_get_and_set_fmu_state: bool,
-    #[serde(rename = "@canSerializeFMUstate")]
+    #[serde(rename = "@canSerializeFMUstate", default)]
     pub can_serialize_fmu_state: bool,
-    #[serde(rename = "@providesDirectionalDerivative")]
+    #[serde(rename = "@providesDirectionalDerivative", default)]
     pub provides_directional_derivative: bool,
 }
 
@@ -312,7 +313,7 @@ pub struct XBoolean {
     pub start: Option<bool>,
 }
 
-#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq, Default)]
 pub struct ModelStructure {
     #[serde(rename = "Outputs", default, skip_serializing_if = "Option::is_none")]
     pub outputs: Option<Unknowns>,

@@ -26,6 +26,10 @@ enum Cmd {
         /// Output folder.
         #[arg(long, default_value = "dist")]
         out: PathBuf,
+        /// An FMU of another tool that a system needs (shipped inside that .ssp only),
+        /// e.g. the HandMechanics placeholder of SmaWireHand.ssp.
+        #[arg(long = "extra-fmu", value_name = "FMU")]
+        extra_fmu: Vec<PathBuf>,
     },
     /// Co-simulate a system file (.ssp) with the general master and write a CSV.
     Simulate {
@@ -74,6 +78,9 @@ enum Cmd {
         dist: PathBuf,
         #[arg(long, default_value = "results")]
         out: PathBuf,
+        /// As for build.
+        #[arg(long = "extra-fmu", value_name = "FMU")]
+        extra_fmu: Vec<PathBuf>,
     },
     /// A long random closed loop (default 1 simulated hour): NaN, time, memory, digest.
     Soak {
@@ -195,7 +202,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let root = package::workspace_root();
     let result = match cli.cmd {
-        Cmd::Build { out } => package::build_all(&root_rel(&out)).map(|_| ()),
+        Cmd::Build { out, extra_fmu } => {
+            package::build_all(&root_rel(&out), &extra_fmu).map(|_| ())
+        }
         Cmd::Simulate {
             system,
             stop,
@@ -263,9 +272,13 @@ fn main() -> ExitCode {
             };
             run_set(&paths, &dist, out, overwrite, !no_plots).map(|_| ())
         }
-        Cmd::All { dist, out } => (|| {
+        Cmd::All {
+            dist,
+            out,
+            extra_fmu,
+        } => (|| {
             println!("==> building the FMUs and systems into {}", dist.display());
-            package::build_all(&root_rel(&dist))?;
+            package::build_all(&root_rel(&dist), &extra_fmu)?;
             for set in ["finger", "hand"] {
                 println!("==> experiments: {set}");
                 run_set(

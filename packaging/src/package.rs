@@ -79,9 +79,10 @@ fn cargo_build(release: bool) -> Result<(), String> {
         .ok_or_else(|| "cargo build of the FMU crates failed".into())
 }
 
-/// Build and package every FMU into `out`, then every system of `systems::all()`;
-/// returns the written paths.
-pub fn build_all(out: &Path) -> Result<Vec<PathBuf>, String> {
+/// Build and package every FMU into `out`, then every system of `systems::all()` whose
+/// FMUs are all there (ours, plus `extra` FMUs of other tools that are shipped inside a
+/// system only); returns the written paths.
+pub fn build_all(out: &Path, extra: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     cargo_build(true)?;
     fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let mut written = Vec::new();
@@ -108,8 +109,24 @@ pub fn build_all(out: &Path) -> Result<Vec<PathBuf>, String> {
         println!("wrote {} ({})", dest.display(), md.guid);
         written.push(dest);
     }
-    let fmus = written.clone();
+    let mut fmus = written.clone();
+    fmus.extend(extra.iter().cloned());
+    let mut models = Vec::new();
+    for f in &fmus {
+        models.push(cosim::system::model_description(f)?.model_name);
+    }
     for sys in crate::systems::all() {
+        if let Some(p) = sys
+            .parts
+            .iter()
+            .find(|p| !models.iter().any(|m| m == p.model))
+        {
+            println!(
+                "skipped {}.ssp: it needs {}.fmu (give it with --extra-fmu)",
+                sys.name, p.model
+            );
+            continue;
+        }
         written.push(crate::ssp::write(out, &sys, &fmus, sma_physics::TS)?);
     }
     Ok(written)

@@ -138,7 +138,83 @@ pub fn hand() -> SystemDef {
     }
 }
 
-/// Every system the project ships.
+pub const ACTUATOR: &str = "SmaWireActuator";
+/// The foreign hand model the wire-hand system is shipped with (a PythonFMU, built by
+/// tests/foreign/build_mechanics.py), a placeholder for a user's own.
+pub const MECHANICS: &str = "HandMechanics";
+
+/// The hand driven through the wire alone: five SmaWireActuator FMUs pull the joints of a
+/// hand-mechanics FMU of another tool (the placeholder for a user's own), with the
+/// controllers, the command and the object of SmaHand. Controllers, command and object
+/// step at 5 ms whatever the base step (OSP step hints), so that at a base step of 1 ms or
+/// 0.5 ms only the wire-mechanics coupling steps faster.
+pub fn wire_hand() -> SystemDef {
+    let mut parts = vec![part("mechanics", MECHANICS, vec![])];
+    let mut connections = Vec::new();
+    for (i, f) in FINGERS.iter().enumerate() {
+        let n = i + 1;
+        let (a, c) = (format!("act_{f}"), format!("ctrl_{f}"));
+        parts.push(part(&a, ACTUATOR, vec![]));
+        let mut ctrl = part(&c, CONTROLLER, vec![]);
+        ctrl.step = Some(sma_physics::TS);
+        parts.push(ctrl);
+        connections.extend([
+            conn("mechanics", &format!("x_tendon_{n}"), &a, "x_tendon"),
+            conn("mechanics", &format!("v_tendon_{n}"), &a, "v_tendon"),
+            conn(&a, "F_wire", "mechanics", &format!("F_wire_{n}")),
+            conn(&c, "current", &a, "current"),
+            conn("mechanics", &format!("theta_{n}"), &c, "theta_meas"),
+            conn(
+                "mechanics",
+                &format!("theta_{n}"),
+                "object",
+                &format!("theta_{n}"),
+            ),
+            conn(
+                "mechanics",
+                &format!("theta_{n}"),
+                "command",
+                &format!("theta_{n}"),
+            ),
+            conn(
+                "mechanics",
+                &format!("omega_{n}"),
+                "object",
+                &format!("omega_{n}"),
+            ),
+            conn(
+                "object",
+                &format!("tau_{n}"),
+                "mechanics",
+                &format!("tau_ext_{n}"),
+            ),
+            conn(
+                "object",
+                &format!("contact_{n}"),
+                "command",
+                &format!("contact_{n}"),
+            ),
+            conn("command", &format!("theta_ref_{n}"), &c, "theta_ref"),
+        ]);
+    }
+    let mut command = part("command", COMMAND, vec![("posture", Literal::Integer(3))]);
+    command.step = Some(sma_physics::TS);
+    let mut object = part("object", OBJECT, vec![("object", Literal::Integer(1))]);
+    object.step = Some(sma_physics::TS);
+    parts.push(command);
+    parts.push(object);
+    SystemDef {
+        name: "SmaWireHand",
+        description: "The five-finger hand driven through the wire alone: five SmaWireActuator FMUs pull the joints \
+                      of HandMechanics, a hand model of another tool (a placeholder for your own), with the ANFTSMC \
+                      controllers, the grasp command and the object of SmaHand (cylindrical grip of the cylinder)",
+        parts,
+        connections,
+        stop_time: 15.0,
+    }
+}
+
+/// Every system the project ships (a system whose FMUs are not all there is skipped).
 pub fn all() -> Vec<SystemDef> {
-    vec![finger_loop(), finger_observers(), hand()]
+    vec![finger_loop(), finger_observers(), hand(), wire_hand()]
 }

@@ -102,6 +102,12 @@ def source_guid() -> str:
     return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=5)) + "}"
 
 
+# Read once at import: PythonFMU keeps this module cached for the process, and an importer
+# that loads the FMU a second time (FMPy's simulate_ssp does) has deleted the first
+# extraction by then, so __file__ may no longer exist when the next instance is built.
+GUID = source_guid()
+
+
 PARAM = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
 INPUT = dict(causality=Fmi2Causality.input, variability=Fmi2Variability.continuous)
 OUTPUT = dict(causality=Fmi2Causality.output, variability=Fmi2Variability.continuous)
@@ -118,7 +124,7 @@ class HandMechanics(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.guid = source_guid()
+        self.guid = GUID
         reg = self.register_variable
 
         # --- inputs (held over the communication step) ---

@@ -10,6 +10,9 @@ import pytest
 
 from fmu import ALL_FMUS, ROOT
 
+# the name of the specification this project was written from, which users do not have
+# (spelled in two halves so that this file does not name it)
+OUTSIDE = "MODEL" + "_SPEC"
 TEXT = re.compile(r"\.(rs|py|toml|html|sh|md|txt|yml|yaml|cfg)$")
 
 
@@ -24,7 +27,7 @@ def sections():
 
 
 def test_no_file_cites_the_outside_specification():
-    bad = [str(p.relative_to(ROOT)) for p in tracked() if "MODEL_SPEC" in p.read_text(errors="replace")]
+    bad = [str(p.relative_to(ROOT)) for p in tracked() if OUTSIDE in p.read_text(errors="replace")]
     assert not bad, f"these files cite a document users do not have: {bad}"
 
 
@@ -59,4 +62,4 @@ def test_cited_sections_of_the_model_reference_exist():
 def test_the_shipped_fmus_cite_nothing_missing(path):
     z = zipfile.ZipFile(path)
     for name in ("modelDescription.xml", "documentation/index.html"):
-        assert "MODEL_SPEC" not in z.read(name).decode(), name
+        assert OUTSIDE not in z.read(name).decode(), name

@@ -849,7 +849,12 @@ impl<'s> Simulation<'s> {
                     Ok(false) => {}
                     Ok(true) => {
                         for w in c.slave.take_warnings() {
-                            warnings.push(format!("t = {t} s, {}: {w}", c.slave.name));
+                            // our FMUs say when within the step; others get the step's start
+                            warnings.push(if w.starts_with("t = ") {
+                                format!("{}: {w}", c.slave.name)
+                            } else {
+                                format!("{}, step from t = {t:.6} s: {w}", c.slave.name)
+                            });
                         }
                     }
                     Err(e) if first_step[ci] => {

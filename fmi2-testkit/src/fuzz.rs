@@ -47,14 +47,25 @@ unsafe extern "C" fn count_logger(
 ) {
     assert!(!m.is_null());
     LOG_LINES.fetch_add(1, Ordering::Relaxed);
+    // copied into a fixed buffer: this host must not allocate, or the allocation tests
+    // would count the host's allocations as the FMU's
     if let Ok(mut last) = LAST_MESSAGE.lock() {
-        last.clear();
-        last.push_str(&std::ffi::CStr::from_ptr(m).to_string_lossy());
+        let bytes = std::ffi::CStr::from_ptr(m).to_bytes();
+        let n = bytes.len().min(last.0.len());
+        last.0[..n].copy_from_slice(&bytes[..n]);
+        last.1 = n;
     }
 }
 
-/// The FMU's last log message, for the report of a disagreement.
-static LAST_MESSAGE: std::sync::Mutex<String> = std::sync::Mutex::new(String::new());
+/// The FMU's last log message (its first KiB), for the report of a disagreement.
+static LAST_MESSAGE: std::sync::Mutex<([u8; 1024], usize)> = std::sync::Mutex::new(([0; 1024], 0));
+
+fn last_message() -> String {
+    LAST_MESSAGE
+        .lock()
+        .map(|m| String::from_utf8_lossy(&m.0[..m.1]).into_owned())
+        .unwrap_or_default()
+}
 
 fn callbacks() -> CallbackFunctions {
     // SAFETY: the FMUs pass exactly the five fixed arguments (messages are pre-formatted).
@@ -315,7 +326,7 @@ impl Runner<'_> {
             self.tainted,
             status,
             allowed,
-            LAST_MESSAGE.lock().map(|m| m.clone()).unwrap_or_default()
+            last_message()
         );
         if status == ERROR {
             if allowed == [ERROR] {

@@ -269,25 +269,26 @@ impl<M: Model> Instance<M> {
     }
 
     /// Log what the step recorded; fmi2Warning if it recorded a warning.
+    /// Messages read "t = 14.038000 s: wire temperature above T_limit (T_wire, degC) (150.028)"
     fn flush_events(&mut self) -> Status {
         let warned = self.events.warnings() > 0;
         let (events, dropped) = self.events.drain();
-        let mut text = String::new();
+        let mut text = crate::logger::StackText::default();
         for e in events {
             text.clear();
-            let _ = write!(text, "t = {:.6} s: {} ({})", e.t, e.what, e.value);
+            let _ = write!(text, "t = {:.6} s: {} (", e.t, e.what);
+            write_short(&mut text, e.value);
+            let _ = write!(text, ")");
             if e.warning {
-                self.log.status(Status::Warning, &text);
+                self.log.status(Status::Warning, text.as_str());
             } else {
-                self.log.log(Status::Ok, CAT_EVENTS, &text);
+                self.log.log(Status::Ok, CAT_EVENTS, text.as_str());
             }
         }
         if dropped > 0 {
-            self.log.log(
-                Status::Ok,
-                CAT_EVENTS,
-                &format!("{dropped} more events in this step not shown"),
-            );
+            text.clear();
+            let _ = write!(text, "{dropped} more events in this step not shown");
+            self.log.log(Status::Ok, CAT_EVENTS, text.as_str());
         }
         if warned {
             Status::Warning
@@ -352,5 +353,48 @@ impl<M: Model> Drop for Instance<M> {
             // SAFETY: every pointer in `states` came from Box::into_raw and is owned here.
             drop(unsafe { Box::from_raw(p) });
         }
+    }
+}
+
+/// A number as people read it in a message: up to six significant digits without
+/// trailing zeros, or in exponent form outside [1e-4, 1e6) (150.028, -0.1, 5, 7.63944e7).
+fn write_short(out: &mut impl std::fmt::Write, x: f64) {
+    if x == 0.0 || !x.is_finite() {
+        let _ = write!(out, "{x}");
+        return;
+    }
+    let mag = x.abs().log10().floor() as i32;
+    if !(-4..6).contains(&mag) {
+        let _ = write!(out, "{x:.5e}");
+        return;
+    }
+    let decimals = (5 - mag).max(0) as usize;
+    let mut buf = crate::logger::StackText::default();
+    let _ = write!(buf, "{x:.decimals$}");
+    let s = buf.as_str();
+    let s = if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.')
+    } else {
+        s
+    };
+    let _ = out.write_str(s);
+}
+
+#[cfg(test)]
+mod short_number_tests {
+    #[test]
+    fn numbers_in_messages_are_short() {
+        let f = |x: f64| {
+            let mut s = String::new();
+            super::write_short(&mut s, x);
+            s
+        };
+        assert_eq!(f(150.02828855990953), "150.028");
+        assert_eq!(f(-0.1), "-0.1");
+        assert_eq!(f(5.0), "5");
+        assert_eq!(f(0.0), "0");
+        assert_eq!(f(76394372.68), "7.63944e7");
+        assert_eq!(f(1.25e-7), "1.25000e-7");
+        assert_eq!(f(0.000123456789), "0.000123457");
     }
 }

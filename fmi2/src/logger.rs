@@ -1,6 +1,6 @@
 //! The host's logger: declared categories, status-to-category mapping, `%` escaping.
 
-use std::ffi::{c_int, CString};
+use std::ffi::{c_char, c_int, CString};
 
 use crate::types::{CallbackFunctions, ComponentEnvironment, LoggerFn, Status};
 
@@ -76,19 +76,14 @@ impl Logger {
         if status < Status::Warning && !self.enabled(category) {
             return;
         }
-        let msg = to_cstring(&message.replace('%', "%%"));
-        let cat = to_cstring(LOG_CATEGORIES[category].0);
-        // SAFETY: the host gave us this callback; all strings are valid NUL-terminated.
-        // A logger that calls back into this instance is refused by the registry's busy flag.
-        unsafe {
-            cb(
-                self.env,
-                self.name.as_ptr(),
-                status as c_int,
-                cat.as_ptr(),
-                msg.as_ptr(),
-            )
-        };
+        with_c_message(message, |msg| {
+            with_c_message(LOG_CATEGORIES[category].0, |cat| {
+                // SAFETY: the host gave us this callback; all strings are valid and
+                // NUL-terminated. A logger that calls back into this instance is refused by
+                // the registry's busy flag.
+                unsafe { cb(self.env, self.name.as_ptr(), status as c_int, cat, msg) };
+            })
+        });
     }
 
     /// Log with the category that belongs to the status.
@@ -112,6 +107,79 @@ impl Logger {
         }
         self.on = on;
         self.categories = if names.is_empty() { u32::MAX } else { bits };
+        Ok(())
+    }
+}
+
+/// Messages up to this many bytes (after escaping) are built on the stack, so events and
+/// warnings logged from fmi2DoStep allocate nothing; longer ones go to the heap.
+const STACK_MESSAGE: usize = 1024;
+
+/// Hand `f` the message as the host reads it: `%` doubled (the host treats it as a printf
+/// format), NUL shown as `\0`, NUL-terminated.
+fn with_c_message<R>(message: &str, f: impl FnOnce(*const c_char) -> R) -> R {
+    let escaped = message.len() + message.bytes().filter(|&b| b == b'%' || b == 0).count();
+    let mut stack = [0u8; STACK_MESSAGE];
+    let mut heap = Vec::new();
+    let buf: &mut [u8] = if escaped < STACK_MESSAGE {
+        &mut stack[..escaped + 1]
+    } else {
+        heap.resize(escaped + 1, 0);
+        &mut heap
+    };
+    let mut n = 0;
+    for b in message.bytes() {
+        let (first, second) = match b {
+            b'%' => (b'%', Some(b'%')),
+            0 => (b'\\', Some(b'0')),
+            b => (b, None),
+        };
+        buf[n] = first;
+        n += 1;
+        if let Some(c) = second {
+            buf[n] = c;
+            n += 1;
+        }
+    }
+    buf[n] = 0;
+    f(buf.as_ptr().cast())
+}
+
+/// Text formatted into a fixed buffer (cut at its size, on a character boundary): for
+/// messages composed inside fmi2DoStep without allocating.
+pub struct StackText {
+    buf: [u8; 512],
+    len: usize,
+}
+
+impl Default for StackText {
+    fn default() -> Self {
+        StackText {
+            buf: [0; 512],
+            len: 0,
+        }
+    }
+}
+
+impl StackText {
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+    pub fn as_str(&self) -> &str {
+        // only whole UTF-8 characters are ever copied in
+        std::str::from_utf8(&self.buf[..self.len]).unwrap_or("")
+    }
+}
+
+impl std::fmt::Write for StackText {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        let room = self.buf.len() - self.len;
+        let mut take = s.len().min(room);
+        while !s.is_char_boundary(take) {
+            take -= 1;
+        }
+        self.buf[self.len..self.len + take].copy_from_slice(&s.as_bytes()[..take]);
+        self.len += take;
         Ok(())
     }
 }

@@ -10,6 +10,7 @@ pub mod physics;
 use fmi2::md::*;
 use fmi2::{real_ro, real_rw, Access, Events, Model, StateVisitor, Var};
 use physics::{Mode, Params, Plant};
+use sma_physics::wire::{Watch, OVER_TEMPERATURE};
 
 /// The FMU's model: the plant plus its three held inputs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -22,6 +23,8 @@ pub struct SmaFingerPlant {
     /// Branch mode and tautness after the last substep, for event logging.
     pub last_mode: i32,
     pub last_taut: bool,
+    /// The excursions being warned about (current clipped).
+    pub watch: Watch,
 }
 
 impl Default for SmaFingerPlant {
@@ -35,6 +38,7 @@ impl Default for SmaFingerPlant {
             tau_ext: 0.0,
             last_mode: 0,
             last_taut: true,
+            watch: Watch::default(),
         }
     }
 }
@@ -137,6 +141,15 @@ static SIGNALS: &[Var<SmaFingerPlant>] = &[
         .output()
         .unit("N"),
         real_ro!(|m| m.sigma() * m.plant.wire.d.area),
+    ),
+    Var::new(
+        VarMeta::boolean(
+            8,
+            "over_temperature",
+            "true while T_wire > T_limit (the FMU warns when it becomes true)",
+        )
+        .output(),
+        Access::Boolean(|m| m.plant.x[0] > m.plant.p.wire.t_limit, None),
     ),
     // Inputs, held constant over each communication step.
     Var::new(
@@ -376,7 +389,7 @@ impl Model for SmaFingerPlant {
     fn variables() -> &'static [Var<Self>] {
         static TABLE: std::sync::OnceLock<Vec<Var<SmaFingerPlant>>> = std::sync::OnceLock::new();
         TABLE.get_or_init(|| {
-            let wire: [Var<SmaFingerPlant>; 17] = sma_physics::wire_variables!(plant.p.wire);
+            let wire: [Var<SmaFingerPlant>; 18] = sma_physics::wire_variables!(plant.p.wire);
             SIGNALS
                 .iter()
                 .copied()
@@ -404,6 +417,7 @@ impl Model for SmaFingerPlant {
         self.plant.reset_state();
         self.last_mode = self.mode().code();
         self.last_taut = self.plant.sigma_trial(&self.plant.x) > 0.0;
+        self.watch = Watch::default();
         if self.plant.x.iter().all(|v| v.is_finite()) {
             Ok(())
         } else {
@@ -421,13 +435,25 @@ impl Model for SmaFingerPlant {
     }
 
     fn do_step(&mut self, t: f64, h: f64, events: &mut Events) -> Result<(), &'static str> {
+        if let Some(what) = self.watch.current(self.current, self.plant.p.wire.i_max) {
+            events.warn(t, what, self.current);
+        }
         let n = self.plant.substeps(h);
         let hs = h / n as f64;
         let u = self
             .plant
             .held(self.current, self.load_mass, self.slack, self.tau_ext);
+        let t_limit = self.plant.p.wire.t_limit;
         for j in 0..n {
+            let before = self.plant.x[0];
             let e = self.plant.substep(&u, hs);
+            if Watch::overheats(before, self.plant.x[0], t_limit) {
+                events.warn(
+                    t + (j + 1) as f64 * hs,
+                    OVER_TEMPERATURE,
+                    self.plant.x[0] - sma_physics::ZERO_CELSIUS,
+                );
+            }
             let code = e.mode.code();
             if events.enabled() {
                 let ts = t + (j + 1) as f64 * hs;
@@ -465,6 +491,7 @@ impl Model for SmaFingerPlant {
         v.real(&mut self.plant.mem.r_am);
         v.int(&mut self.last_mode);
         v.boolean(&mut self.last_taut);
+        v.int(&mut self.watch.clip);
     }
 
     fn restored(&mut self, initialized: bool) -> Result<(), String> {

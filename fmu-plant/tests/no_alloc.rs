@@ -10,6 +10,8 @@ use fmu_plant::SmaFingerPlant;
 #[global_allocator]
 static ALLOC: CountingAlloc = CountingAlloc::new();
 
+/// The inputs overheat the wire past T_limit and back, so the path includes the steps
+/// that log warnings.
 #[test]
 fn step_path_does_not_allocate() {
     let api = fmi2_testkit::api!(fmu_plant);

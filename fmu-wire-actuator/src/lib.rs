@@ -10,7 +10,9 @@ use std::sync::OnceLock;
 
 use fmi2::md::*;
 use fmi2::{bool_ro, int_ro, real_ro, real_rw, Events, Model, StateVisitor, Var};
-use sma_physics::wire::{clip, flush_subnormals, substeps, Memories, Mode, Wire, WireParams};
+use sma_physics::wire::{
+    clip, flush_subnormals, substeps, Memories, Mode, Watch, Wire, WireParams, OVER_TEMPERATURE,
+};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SmaWireActuator {
@@ -31,7 +33,7 @@ pub struct SmaWireActuator {
     pub last_mode: i32,
     pub last_taut: bool,
     /// Excursions being warned about: current clipped, strain beyond 10 %.
-    pub clipping: bool,
+    pub watch: Watch,
     pub overstrained: bool,
 }
 
@@ -57,7 +59,7 @@ impl Default for SmaWireActuator {
             x_end: 0.0,
             last_mode: 0,
             last_taut: true,
-            clipping: false,
+            watch: Watch::default(),
             overstrained: false,
         };
         m.derive();
@@ -121,7 +123,7 @@ impl SmaWireActuator {
 
 fn table() -> Vec<Var<SmaWireActuator>> {
     type V = Var<SmaWireActuator>;
-    let signals: [V; 8] = [
+    let signals: [V; 9] = [
         Var::new(
             VarMeta::real(
                 0,
@@ -168,6 +170,15 @@ fn table() -> Vec<Var<SmaWireActuator>> {
             bool_ro!(|m| m.sigma_trial(&m.s, m.x_end) > 0.0),
         ),
         Var::new(
+            VarMeta::boolean(
+                5,
+                "over_temperature",
+                "true while T_wire > T_limit (the FMU warns when it becomes true)",
+            )
+            .output(),
+            bool_ro!(|m| m.s[0] > m.wire.p.t_limit),
+        ),
+        Var::new(
             VarMeta::real(
                 10,
                 "current",
@@ -201,7 +212,7 @@ fn table() -> Vec<Var<SmaWireActuator>> {
             real_rw!(v_tendon),
         ),
     ];
-    let wire: [V; 17] = sma_physics::wire_variables!(wire.p);
+    let wire: [V; 18] = sma_physics::wire_variables!(wire.p);
     let rest: [V; 8] = [
         Var::new(
             VarMeta::integer(127, "n_sub", "RK4 substeps per 5 ms of communication step [chosen]")
@@ -295,7 +306,7 @@ impl Model for SmaWireActuator {
         self.mem = self.wire.memories(self.s[0], sigma, self.s[1]);
         self.last_mode = self.mode().code();
         self.last_taut = self.sigma_trial(&self.s, self.x_end) > 0.0;
-        self.clipping = false;
+        self.watch = Watch::default();
         self.overstrained = false;
         if self
             .s
@@ -321,11 +332,9 @@ impl Model for SmaWireActuator {
     fn do_step(&mut self, t: f64, h: f64, events: &mut Events) -> Result<(), &'static str> {
         let p = self.wire.p;
         let i = clip(self.current, 0.0, p.i_max);
-        let clipping = i != self.current;
-        if clipping && !self.clipping {
-            events.warn(t, "current input clipped to [0, i_max] (A)", self.current);
+        if let Some(what) = self.watch.current(self.current, p.i_max) {
+            events.warn(t, what, self.current);
         }
-        self.clipping = clipping;
         let (x0, v) = (self.x_tendon, self.v_tendon);
         let n = substeps(h, self.n_sub);
         let hs = h / n as f64;
@@ -346,6 +355,13 @@ impl Model for SmaWireActuator {
             ];
             sn[1] = sn[1].clamp(0.0, 1.0);
             flush_subnormals(&mut sn);
+            if Watch::overheats(s[0], sn[0], p.t_limit) {
+                events.warn(
+                    t + (j + 1) as f64 * hs,
+                    OVER_TEMPERATURE,
+                    sn[0] - sma_physics::ZERO_CELSIUS,
+                );
+            }
             self.s = sn;
             let x = x0 + v * (tau + hs);
             let (ev, _, _) = self.wire.drive(
@@ -407,7 +423,7 @@ impl Model for SmaWireActuator {
         v.real(&mut self.x_end);
         v.int(&mut self.last_mode);
         v.boolean(&mut self.last_taut);
-        v.boolean(&mut self.clipping);
+        v.int(&mut self.watch.clip);
         v.boolean(&mut self.overstrained);
     }
 

@@ -32,7 +32,14 @@ pub struct WireParams {
     pub e: f64,
     pub omega: f64,
     pub theta_t: f64,
+    /// Temperature above which the FMU warns and raises `over_temperature` (no effect on
+    /// the physics).
+    pub t_limit: f64,
 }
+
+/// T_limit's default [chosen]: well above Af, where Flexinol's datasheet warns of
+/// degradation of the shape memory.
+pub const T_LIMIT_C: f64 = 150.0;
 
 impl Default for WireParams {
     /// 0.1 mm Flexinol: the paper's values where it prints usable ones, the datasheet and
@@ -56,6 +63,7 @@ impl Default for WireParams {
             e: 51.5e9,
             omega: -2.06e9,
             theta_t: 0.055e6,
+            t_limit: T_LIMIT_C + ZERO_CELSIUS,
         }
     }
 }
@@ -113,6 +121,46 @@ pub struct Memories {
     pub r_am: f64,
 }
 
+/// The excursions a user is warned about, once each when it begins (docs/model-reference.md
+/// §1.10): the current input clipped below 0 or above i_max, and the wire above T_limit.
+/// Only the clipping needs a memory (of the last step's input); being above T_limit is a
+/// function of the state.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Watch {
+    /// -1 while the current input is below 0, 1 while above i_max, 0 otherwise.
+    pub clip: i32,
+}
+
+impl Watch {
+    /// The warning to give for this step's current input `cmd`, if an excursion begins.
+    #[inline]
+    pub fn current(&mut self, cmd: f64, i_max: f64) -> Option<&'static str> {
+        let c = if cmd < 0.0 {
+            -1
+        } else if cmd > i_max {
+            1
+        } else {
+            0
+        };
+        let begins = c != 0 && c != self.clip;
+        self.clip = c;
+        match (begins, c) {
+            (true, -1) => Some("current input negative, clipped to 0 (current, A)"),
+            (true, _) => Some("current input above i_max, clipped to i_max (current, A)"),
+            _ => None,
+        }
+    }
+
+    /// Whether the wire crossed T_limit upwards between two temperatures.
+    #[inline(always)]
+    pub fn overheats(before: f64, after: f64, t_limit: f64) -> bool {
+        after > t_limit && before <= t_limit
+    }
+}
+
+/// The over-temperature warning; its value is the temperature in degC.
+pub const OVER_TEMPERATURE: &str = "wire temperature above T_limit (T_wire, degC)";
+
 impl WireParams {
     pub fn derive(&self) -> WireDerived {
         let area = PI * self.d * self.d / 4.0;
@@ -156,6 +204,7 @@ impl WireParams {
             ("Af", self.af),
             ("Omega", self.omega),
             ("Theta", self.theta_t),
+            ("T_limit", self.t_limit),
         ]);
         for (n, v) in all {
             if !v.is_finite() {
@@ -194,6 +243,13 @@ impl WireParams {
                 "Ta = {} degC >= Mf = {} degC: the rest state would not be fully martensitic",
                 c(self.ta),
                 c(self.mf)
+            ));
+        }
+        if self.t_limit <= self.ta {
+            return Err(format!(
+                "T_limit = {} degC <= Ta = {} degC: the limit must lie above the ambient temperature",
+                c(self.t_limit),
+                c(self.ta)
             ));
         }
         if self.omega >= 0.0 {
@@ -400,7 +456,7 @@ pub fn flush_subnormals(x: &mut [f64]) {
 }
 
 /// The wire's parameters as FMI variable-table rows, for every model with a wire: one
-/// metadata list (names, value references 100–116, defaults, units, provenance) with the
+/// metadata list (names, value references 100–116 and 140, defaults, units, provenance) with the
 /// accessors at `$path` (the model's `WireParams` field). Expands to an array of
 /// `fmi2::Var`; the calling crate depends on `fmi2`.
 #[macro_export]
@@ -465,6 +521,11 @@ macro_rules! wire_variables {
                     .parameter(0.055e6)
                     .units("Pa/K", "MPa/K"),
                 real_rw!($($path)+.theta_t),
+            ),
+            Var::new(
+                pk(140, "T_limit", "Temperature above which the FMU warns and over_temperature is true [chosen] 150 degC, \
+                    where Flexinol's datasheet warns of degradation; no effect on the physics", $crate::wire::T_LIMIT_C),
+                real_rw!($($path)+.t_limit),
             ),
         ]
     }};

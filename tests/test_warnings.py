@@ -1,0 +1,95 @@
+"""The warnings a user needs, through FMPy: the current input clipped (below 0, above
+i_max) and the wire above T_limit, each an fmi2Warning on the step where it begins,
+logged under logStatusWarning with what happened, once per excursion; over_temperature
+says the same as a Boolean output. For every FMU with a wire (the plant, the actuator)."""
+
+import pytest
+
+from fmu import DIST, OK, TS, WARNING, Fmu
+
+WIRED = [DIST / "SmaFingerPlant.fmu", DIST / "SmaWireActuator.fmu"]
+ZERO_C = 273.15
+
+
+def warnings(inst, since):
+    return [(cat, msg) for status, cat, msg in inst.log[since:] if status == WARNING]
+
+
+def step(inst, current):
+    """One 5 ms step at `current`: its status and the warnings it logged."""
+    since = len(inst.log)
+    inst.set(current=current)
+    status = inst.raw_do_step(inst.t, TS)
+    inst.k += 1
+    inst.t = inst.k * TS
+    return status, warnings(inst, since)
+
+
+@pytest.mark.parametrize("path", WIRED, ids=[p.stem for p in WIRED])
+def test_clipped_current_warns_once_per_excursion(path):
+    inst = Fmu.get(path).instance()
+    inst.init()
+    i_max = inst.get("i_max")
+    status, w = step(inst, -0.1)
+    assert status == WARNING and len(w) == 1, w
+    cat, msg = w[0]
+    assert cat == "logStatusWarning"
+    assert "current input negative, clipped to 0" in msg and "(-0.1)" in msg and "t = 0.000000 s" in msg, msg
+    assert step(inst, -0.2) == (OK, [])  # the same excursion
+    assert step(inst, 0.1) == (OK, [])
+    status, w = step(inst, 5.0)
+    assert status == WARNING and "current input above i_max, clipped to i_max" in w[0][1] and "(5)" in w[0][1]
+    assert step(inst, 5.0) == (OK, [])
+    assert step(inst, i_max) == (OK, [])  # i_max itself is not clipped
+    status, w = step(inst, -0.1)  # straight from one excursion into the other
+    assert status == WARNING and "negative" in w[0][1]
+    status, w = step(inst, 0.5)
+    assert status == WARNING and "above i_max" in w[0][1]
+    inst.free()
+
+
+@pytest.mark.parametrize("path", WIRED, ids=[p.stem for p in WIRED])
+def test_over_temperature_warns_when_the_wire_passes_t_limit(path):
+    inst = Fmu.get(path).instance()
+    inst.init()
+    t_limit = inst.get("T_limit")
+    assert abs(t_limit - (150.0 + ZERO_C)) < 1e-9  # the documented default
+    var = inst.fmu.vars["T_limit"]
+    assert var.unit == "K" and var.displayUnit == "degC"
+    crossings = []
+    for heat in (True, False, True):
+        for _ in range(int(4.0 / TS)):
+            before = inst.get("T_wire")
+            status, w = step(inst, 0.4 if heat else 0.0)
+            after, over = inst.get("T_wire", "over_temperature")
+            assert over == (after > t_limit)
+            if before <= t_limit < after:
+                assert status == WARNING and len(w) == 1, (inst.t, w)
+                cat, msg = w[0]
+                assert cat == "logStatusWarning" and "wire temperature above T_limit" in msg, msg
+                value = float(msg.rsplit("(", 1)[1].rstrip(")"))
+                assert 150.0 < value < after - ZERO_C + 1e-9, msg  # in degC, at its substep
+                crossings.append(inst.t)
+            else:
+                assert status == OK and w == [], (inst.t, w)
+    assert len(crossings) == 2, crossings  # once per excursion: heating, cooling, heating again
+    inst.free()
+
+
+@pytest.mark.parametrize("path", WIRED, ids=[p.stem for p in WIRED])
+def test_t_limit_is_a_parameter_the_user_sets(path):
+    inst = Fmu.get(path).instance()
+    inst.init(T_limit=60.0 + ZERO_C)
+    for _ in range(int(2.0 / TS)):
+        status, w = step(inst, 0.2)
+        if w:
+            break
+    assert w and inst.get("T_wire") > 60.0 + ZERO_C and inst.get("T_wire") < 61.0 + ZERO_C
+    inst.free()
+    bad = Fmu.get(path).instance()
+    bad.s.setupExperiment(startTime=0.0)
+    bad.s.enterInitializationMode()
+    bad.set(T_limit=20.0 + ZERO_C)
+    assert bad.raw("fmi2ExitInitializationMode") >= 3
+    assert "T_limit = 20 degC <= Ta = 24 degC" in bad.messages(), bad.messages()
+    bad.free()

@@ -63,3 +63,34 @@ def test_the_shipped_fmus_cite_nothing_missing(path):
     z = zipfile.ZipFile(path)
     for name in ("modelDescription.xml", "documentation/index.html"):
         assert OUTSIDE not in z.read(name).decode(), name
+
+
+@pytest.mark.parametrize("path", ALL_FMUS, ids=[p.stem for p in ALL_FMUS])
+def test_the_fmu_documentation_is_the_reference_with_an_example(path):
+    z = zipfile.ZipFile(path)
+    html = z.read("documentation/index.html").decode()
+    model = path.stem
+    # its sections of the model reference, the same text as docs/model-reference.md
+    reference = (ROOT / "docs" / "model-reference.md").read_text()
+    assert '<h2 id="0-conventions">' in html and '<h2 id="6-timing-rules-all-fmus">' in html
+    assert "Provenance tags" in html and "Provenance tags" in reference
+    assert "validity rules" in html.lower()
+    # the example: the experiment file, verbatim, and its figure inside documentation/
+    example = (ROOT / "packaging" / "experiments" / "examples" / f"{model}.toml").read_text()
+    first_comment = example.splitlines()[0].replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    assert first_comment in html
+    png = z.read("documentation/response.png")
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+    assert '<img src="response.png"' in html
+    # temperatures are shown in degC beside their kelvin
+    if "<code>Ta</code>" in html.split('id="variables"')[1]:
+        assert "297.15 (24 degC)" in html
+    # links only to anchors on the page or to the web: the FMU carries no other file
+    ids = set(re.findall(r'id="([^"]+)"', html))
+    for href in re.findall(r'href="([^"]+)"', html):
+        assert href.startswith(("http://", "https://")) or href[1:] in ids, href
+
+
+def test_every_fmu_has_an_example_file():
+    examples = {p.stem for p in (ROOT / "packaging" / "experiments" / "examples").glob("*.toml")}
+    assert {p.stem for p in ALL_FMUS} <= examples

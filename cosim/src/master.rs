@@ -229,8 +229,13 @@ fn set_literal(
     let who = || format!("{origin}: {}.{name}", c.name);
     if !matches!(v.causality.as_str(), "parameter" | "input") {
         return Err(format!(
-            "{}: is a {} and cannot be given a value (only parameters and inputs)",
+            "{}: is {} {} and cannot be given a value (only parameters and inputs)",
             who(),
+            if v.causality.starts_with(['a', 'e', 'i', 'o', 'u']) {
+                "an"
+            } else {
+                "a"
+            },
             v.causality
         ));
     }

@@ -70,6 +70,64 @@ impl Shape {
         }
     }
 
+    /// The shape as a person reads it, with sample indices as times at step `ts` and
+    /// values in `unit` ("" for none): "steps 20, 30, 10 deg, 10 s each".
+    pub fn describe(&self, ts: f64, unit: &str) -> String {
+        let t = |k: usize| {
+            let s = (k as f64 * ts * 1e9).round() / 1e9;
+            format!("{s} s")
+        };
+        let u = if unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {unit}")
+        };
+        let list = |v: &[f64]| {
+            v.iter()
+                .map(|x| x.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        match self {
+            Shape::Constant(v) => format!("constant {v}{u}"),
+            Shape::Steps { levels, every } => {
+                format!("steps {}{u}, {} each", list(levels), t(*every))
+            }
+            Shape::Pulses(p) => {
+                let parts: Vec<String> = p
+                    .iter()
+                    .map(|(a, b, v)| format!("{v}{u} from {} to {}", t(*a), t(*b)))
+                    .collect();
+                format!("pulses: {} (0 elsewhere)", parts.join("; "))
+            }
+            Shape::Sinusoid {
+                amplitude,
+                offset,
+                period,
+                derivative,
+            } => {
+                let f = format!("{amplitude}·cos(2π t / {period} s) + {offset}");
+                match derivative {
+                    0 => format!("{f}{u}"),
+                    n => format!("derivative {n} of {f}{u}"),
+                }
+            }
+            Shape::Samples(v) => format!("{} samples, one per step{u}", v.len()),
+            Shape::Table { at, values, before } => {
+                let mut parts: Vec<String> = Vec::new();
+                if at.first().is_some_and(|&a| a > 0) {
+                    parts.push(format!("{before}{u} before {}", t(at[0])));
+                }
+                parts.extend(
+                    at.iter()
+                        .zip(values)
+                        .map(|(a, v)| format!("{v}{u} from {}", t(*a))),
+                );
+                format!("table: {}", parts.join(", "))
+            }
+        }
+    }
+
     pub fn check(&self) -> Result<(), String> {
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         match self {
@@ -235,5 +293,35 @@ mod tests {
             std::f64::consts::PI
         );
         assert!(to_si("deg", Some("K")).is_err());
+    }
+}
+
+#[cfg(test)]
+mod describe_tests {
+    use super::Shape;
+
+    #[test]
+    fn shapes_read_as_people_write_them() {
+        let ts = 0.005;
+        let steps = Shape::Steps {
+            levels: vec![20.0, 30.0, 10.0],
+            every: 2000,
+        };
+        assert_eq!(steps.describe(ts, "deg"), "steps 20, 30, 10 deg, 10 s each");
+        let table = Shape::Table {
+            at: vec![0, 2000, 4000],
+            values: vec![0.15, 0.2, 0.0],
+            before: 0.0,
+        };
+        assert_eq!(
+            table.describe(ts, "A"),
+            "table: 0.15 A from 0 s, 0.2 A from 10 s, 0 A from 20 s"
+        );
+        let pulses = Shape::Pulses(vec![(2000, 4000, 0.05)]);
+        assert_eq!(
+            pulses.describe(ts, "kg"),
+            "pulses: 0.05 kg from 10 s to 20 s (0 elsewhere)"
+        );
+        assert_eq!(Shape::Constant(3.0).describe(ts, ""), "constant 3");
     }
 }

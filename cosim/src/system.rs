@@ -187,13 +187,51 @@ impl System {
         Ok(out)
     }
 
-    /// Read an .ssp archive, a directory holding SystemStructure.ssd, or an .ssd file.
+    /// Read an .ssp archive, a directory holding SystemStructure.ssd, an .ssd file, or
+    /// a single .fmu (a system of one component named after the file).
     pub fn load(path: &Path) -> Result<System, String> {
         Self::load_in(path, None)
     }
 
+    /// One FMU as a system: one component, named after the file (`SmaFingerPlant.fmu`
+    /// gives `SmaFingerPlant`), no connections, the FMU's DefaultExperiment.
+    pub fn single_fmu(path: &Path) -> Result<System, String> {
+        if !path.is_file() {
+            return Err(format!("{}: no such FMU", path.display()));
+        }
+        let md = model_description(path)?;
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| md.model_name.clone());
+        let de = md.default_experiment.as_ref();
+        Ok(System {
+            name: name.clone(),
+            root: path.parent().unwrap_or(Path::new(".")).to_path_buf(),
+            components: vec![ComponentDef {
+                name,
+                fmu: path.to_path_buf(),
+                source: path.display().to_string(),
+                step_hint: None,
+                connectors: Vec::new(),
+            }],
+            connections: Vec::new(),
+            bindings: Vec::new(),
+            start_time: de.and_then(|d| d.start_time).unwrap_or(0.0),
+            stop_time: de.and_then(|d| d.stop_time),
+            base_step: None,
+            _tmp: None,
+        })
+    }
+
     /// As `load`, extracting an archive below `work` instead of the temporary directory.
     pub fn load_in(path: &Path, work: Option<&Path>) -> Result<System, String> {
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("fmu"))
+        {
+            return Self::single_fmu(path);
+        }
         let (root, ssd_path, tmp) = if path.is_dir() {
             (path.to_path_buf(), path.join("SystemStructure.ssd"), None)
         } else if path.extension().is_some_and(|e| e == "ssd") {

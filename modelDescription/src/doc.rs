@@ -1,6 +1,7 @@
-//! documentation/index.html: the model's hand-written equations and timing (intro),
-//! followed by variable tables generated from the modelDescription itself, so the
-//! documented values cannot drift from the shipped ones.
+//! documentation/index.html: the caller's body (the model's sections of the model
+//! reference and its example), followed by variable tables generated from the
+//! modelDescription itself, so the documented values cannot drift from the shipped ones.
+//! Values with a display unit are also shown in it (temperatures in degC).
 
 use crate::xml::{fmt_real, FmiModelDescription, ScalarVariable};
 
@@ -11,14 +12,58 @@ fn esc(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
-fn type_and_start(v: &ScalarVariable) -> (String, String, String, String) {
+/// `x` (in `unit`) as "x" or, with a display unit, "x (y display)".
+fn with_display(
+    md: &FmiModelDescription,
+    x: f64,
+    unit: Option<&str>,
+    display: Option<&str>,
+) -> String {
+    let conv = md.unit_definitions.as_ref().and_then(|u| {
+        let unit = u.units.iter().find(|d| Some(d.name.as_str()) == unit)?;
+        let d = unit
+            .display_units
+            .iter()
+            .find(|d| Some(d.name.as_str()) == display)?;
+        Some((
+            d.factor.unwrap_or(1.0),
+            d.offset.unwrap_or(0.0),
+            d.name.clone(),
+        ))
+    });
+    match conv {
+        Some((f, o, name)) => {
+            // rounded for reading: the SI value beside it is exact
+            let y = f * x + o;
+            let y = format!("{:.9}", y);
+            let y = y.trim_end_matches('0').trim_end_matches('.');
+            format!(
+                "{} ({} {})",
+                fmt_real(x),
+                if y == "-0" { "0" } else { y },
+                name
+            )
+        }
+        None => fmt_real(x),
+    }
+}
+
+fn type_and_start(
+    md: &FmiModelDescription,
+    v: &ScalarVariable,
+) -> (String, String, String, String) {
     let mut range = String::new();
     if let Some(r) = &v.real {
+        let (u, d) = (r.unit.as_deref(), r.display_unit.as_deref());
         if r.min.is_some() || r.max.is_some() {
             range = format!(
                 "[{}, {}]",
-                r.min.map(fmt_real).unwrap_or_else(|| "-inf".into()),
-                r.max.map(fmt_real).unwrap_or_else(|| "inf".into())
+                r.min
+                    .map(|x| with_display(md, x, u, d))
+                    .unwrap_or_else(|| "-inf".into()),
+                r.max
+                    .map(|x| with_display(md, x, u, d))
+                    .unwrap_or_else(|| "inf".into())
             );
         }
         let unit = match (&r.unit, &r.display_unit) {
@@ -28,7 +73,9 @@ fn type_and_start(v: &ScalarVariable) -> (String, String, String, String) {
         };
         return (
             "Real".into(),
-            r.start.map(fmt_real).unwrap_or_default(),
+            r.start
+                .map(|x| with_display(md, x, u, d))
+                .unwrap_or_default(),
             unit,
             range,
         );
@@ -58,7 +105,7 @@ fn type_and_start(v: &ScalarVariable) -> (String, String, String, String) {
 }
 
 /// Render the documentation page.
-pub fn html(md: &FmiModelDescription, intro_html: &str) -> String {
+pub fn html(md: &FmiModelDescription, body_html: &str) -> String {
     let mut out = String::new();
     out.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
     out.push_str(&format!("<title>{}</title>\n", esc(&md.model_name)));
@@ -76,7 +123,8 @@ pub fn html(md: &FmiModelDescription, intro_html: &str) -> String {
         esc(&md.co_simulation.model_identifier),
         esc(md.generation_tool.as_deref().unwrap_or(""))
     ));
-    out.push_str(intro_html);
+    out.push_str(body_html);
+    out.push_str("<h2 id=\"variables\">Variables of this FMU</h2>\n<p>Generated from its modelDescription.xml; values with a display unit are also shown in it.</p>\n");
     let groups = [
         ("Inputs", "input"),
         ("Outputs", "output"),
@@ -95,11 +143,11 @@ pub fn html(md: &FmiModelDescription, intro_html: &str) -> String {
             continue;
         }
         out.push_str(&format!(
-            "<h2>{title}</h2>\n<table>\n<tr><th>name</th><th>vr</th><th>type</th><th>variability</th>\
+            "<h3>{title}</h3>\n<table>\n<tr><th>name</th><th>vr</th><th>type</th><th>variability</th>\
              <th>start</th><th>unit</th><th>range</th><th>description</th></tr>\n"
         ));
         for v in vars {
-            let (ty, start, unit, range) = type_and_start(v);
+            let (ty, start, unit, range) = type_and_start(md, v);
             out.push_str(&format!(
                 "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
                 esc(&v.name),
@@ -115,7 +163,7 @@ pub fn html(md: &FmiModelDescription, intro_html: &str) -> String {
         out.push_str("</table>\n");
     }
     if let Some(u) = &md.unit_definitions {
-        out.push_str("<h2>Unit definitions</h2>\n<table>\n<tr><th>unit</th><th>SI factor</th><th>offset</th><th>display units</th></tr>\n");
+        out.push_str("<h3>Unit definitions</h3>\n<table>\n<tr><th>unit</th><th>SI factor</th><th>offset</th><th>display units</th></tr>\n");
         for unit in &u.units {
             let (f, o) = unit
                 .base_unit

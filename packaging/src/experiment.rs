@@ -517,13 +517,7 @@ impl Experiment {
             shape.check().map_err(err)?;
             settings.push((
                 format!("stimulus {}", s.target),
-                format!(
-                    "{shape:?}{}",
-                    s.unit
-                        .as_ref()
-                        .map(|u| format!(" in {u}"))
-                        .unwrap_or_default()
-                ),
+                shape.describe(ts, s.unit.as_deref().unwrap_or("")),
             ));
             stimuli.push(Stimulus::new(&s.target, shape, s.unit.as_deref()));
         }
@@ -674,6 +668,8 @@ impl Experiment {
             .and_then(|s| s.to_str())
             .unwrap_or("")
             .to_owned();
+        let targets = Targets::of(&system).map_err(|e| at("system", "system", e))?;
+        targets.check_file(&f, &at)?;
         Ok(Experiment {
             path: path.to_path_buf(),
             id,
@@ -695,5 +691,243 @@ impl Experiment {
             hand,
             settings,
         })
+    }
+}
+
+/// The variables of a system's components, to check every name a file gives before
+/// anything runs, so that a mistake is reported with its line and field.
+struct Targets {
+    /// component name → (model name, its variables)
+    comps: Vec<(String, String, Vec<model_description::xml::ScalarVariable>)>,
+    /// inputs fed by a connection: (component.variable, its source)
+    connected: Vec<(String, String)>,
+}
+
+impl Targets {
+    fn of(system: &Path) -> Result<Targets, String> {
+        let sys = cosim::System::load(system)?;
+        let mut comps = Vec::new();
+        for c in &sys.components {
+            let md = cosim::system::model_description(&c.fmu)?;
+            comps.push((c.name.clone(), md.model_name, md.model_variables.variables));
+        }
+        let connected = sys
+            .connections
+            .iter()
+            .map(|c| {
+                (
+                    format!("{}.{}", c.to.0, c.to.1),
+                    format!("{}.{}", c.from.0, c.from.1),
+                )
+            })
+            .collect();
+        Ok(Targets { comps, connected })
+    }
+
+    fn var(&self, target: &str) -> Result<&model_description::xml::ScalarVariable, String> {
+        let Some((c, v)) = target.split_once('.') else {
+            return Err(format!("\"{target}\": name it component.variable"));
+        };
+        let Some((_, model, vars)) = self.comps.iter().find(|x| x.0 == c) else {
+            let names: Vec<&str> = self.comps.iter().map(|x| x.0.as_str()).collect();
+            return Err(format!(
+                "\"{target}\": the system has no component \"{c}\" (it has {})",
+                names.join(", ")
+            ));
+        };
+        vars.iter()
+            .find(|x| x.name == v)
+            .ok_or_else(|| format!("\"{target}\": {model} has no variable \"{v}\""))
+    }
+
+    /// A name or a `*` pattern that must match at least one variable.
+    fn signal(&self, pattern: &str) -> Result<(), String> {
+        if !pattern.contains('*') {
+            return self.var(pattern).map(|_| ());
+        }
+        let any = self.comps.iter().any(|(c, _, vars)| {
+            vars.iter()
+                .any(|v| cosim::master::glob(pattern, &format!("{c}.{}", v.name)))
+        });
+        if any {
+            Ok(())
+        } else {
+            Err(format!("\"{pattern}\" matches no variable of the system"))
+        }
+    }
+
+    fn unit_of(v: &model_description::xml::ScalarVariable) -> Option<&str> {
+        v.real.as_ref().and_then(|r| r.unit.as_deref())
+    }
+
+    /// A value given before initialization: a parameter or an input, of its type.
+    fn start(&self, target: &str, value: &Value) -> Result<(), String> {
+        let v = self.var(target)?;
+        let causality = v.causality.as_deref().unwrap_or("local");
+        if !matches!(causality, "parameter" | "input") {
+            return Err(format!(
+                "\"{target}\" is {} {causality} and cannot be given a value (only parameters and inputs)",
+                if causality.starts_with(['a', 'e', 'i', 'o', 'u']) { "an" } else { "a" }
+            ));
+        }
+        if v.integer.is_some() {
+            match value {
+                Value::Int(_) => {}
+                Value::Real(x) if x.fract() == 0.0 && x.is_finite() => {}
+                other => {
+                    return Err(format!(
+                        "{} is not an integer: \"{target}\" is an Integer",
+                        show(other)
+                    ))
+                }
+            }
+        } else if v.boolean.is_some() {
+            if !matches!(value, Value::Bool(_)) {
+                return Err(format!(
+                    "{} is not true or false: \"{target}\" is a Boolean",
+                    show(value)
+                ));
+            }
+        } else if let Value::Text(_) = value {
+            let (_, unit) = literal(value)?;
+            if let Some(u) = unit {
+                cosim::stimulus::to_si(&u, Self::unit_of(v))?;
+            }
+        } else if matches!(value, Value::Bool(_)) {
+            return Err(format!("true/false for \"{target}\", which is a Real"));
+        }
+        Ok(())
+    }
+
+    /// A stimulus: an input or a tunable parameter, in a unit that converts.
+    fn stimulus(&self, s: &StimulusSpec) -> Result<(), String> {
+        let v = self.var(&s.target)?;
+        let causality = v.causality.as_deref().unwrap_or("local");
+        let variability = v.variability.as_deref().unwrap_or("continuous");
+        if !(causality == "input" || (causality == "parameter" && variability == "tunable")) {
+            return Err(format!(
+                "\"{}\" is a {variability} {causality}; a stimulus drives an input or a tunable parameter",
+                s.target
+            ));
+        }
+        if let Some((_, from)) = self.connected.iter().find(|(to, _)| *to == s.target) {
+            return Err(format!(
+                "\"{}\" is connected to {from} in the system: a stimulus would be its second source",
+                s.target
+            ));
+        }
+        if let Some(u) = &s.unit {
+            if v.real.is_none() {
+                return Err(format!("\"{}\" is not a Real and takes no unit", s.target));
+            }
+            cosim::stimulus::to_si(u, Self::unit_of(v))?;
+        }
+        if v.integer.is_some() || v.boolean.is_some() {
+            let mut values: Vec<f64> = Vec::new();
+            values.extend(s.constant);
+            if let Some(st) = &s.steps {
+                values.extend(&st.levels);
+            }
+            if let Some(t) = &s.table {
+                values.extend(&t.values);
+                values.push(t.before);
+            }
+            for p in s.pulses.iter().flatten() {
+                values.push(p.value);
+            }
+            if s.sinusoid.is_some() {
+                return Err(format!(
+                    "\"{}\" takes whole numbers: a sinusoid is not one",
+                    s.target
+                ));
+            }
+            if let Some(x) = values.iter().find(|x| x.fract() != 0.0) {
+                return Err(format!(
+                    "{x} is not a whole number, and \"{}\" takes whole numbers",
+                    s.target
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Every name the file gives, with the line and field of the first that is wrong.
+    fn check_file(
+        &self,
+        f: &File,
+        at: &dyn Fn(&str, &str, String) -> String,
+    ) -> Result<(), String> {
+        for (k, v) in &f.start {
+            self.start(k, v)
+                .map_err(|e| at(&format!("start.\"{k}\""), k, e))?;
+        }
+        for var in &f.variant {
+            for (k, v) in &var.start {
+                self.start(k, v)
+                    .map_err(|e| at(&format!("variant \"{}\".start.\"{k}\"", var.label), k, e))?;
+            }
+        }
+        for s in &f.stimulus {
+            self.stimulus(s).map_err(|e| {
+                at(
+                    &format!("stimulus \"{}\"", s.target),
+                    &format!("target = \"{}\"", s.target),
+                    e,
+                )
+            })?;
+        }
+        for m in &f.metric {
+            let field = format!("metric \"{}\"", m.name);
+            self.signal(&m.signal)
+                .map_err(|e| at(&field, &format!("\"{}\"", m.signal), e))?;
+            if let Some(Value::Text(t)) = &m.reference {
+                let is_signal = t.contains('.')
+                    && !t
+                        .trim_start()
+                        .starts_with(|c: char| c.is_ascii_digit() || c == '-');
+                if is_signal {
+                    self.signal(t)
+                        .map_err(|e| at(&field, &format!("\"{t}\""), e))?;
+                }
+            }
+        }
+        for r in &f.record {
+            self.signal(r)
+                .map_err(|e| at("record", &format!("\"{r}\""), e))?;
+        }
+        for p in &f.plot {
+            for panel in &p.panel {
+                let field = format!("plot \"{}\", panel \"{}\"", p.title, panel.title);
+                for s in panel.signals.iter().chain(&panel.reference) {
+                    self.signal(s)
+                        .map_err(|e| at(&field, &format!("\"{s}\""), e))?;
+                }
+            }
+        }
+        for k in f.component_steps.keys() {
+            if !self.comps.iter().any(|(c, _, _)| cosim::master::glob(k, c)) {
+                return Err(at(
+                    &format!("component_steps.\"{k}\""),
+                    k,
+                    format!("\"{k}\" matches no component of the system"),
+                ));
+            }
+        }
+        if f.controllers.is_some()
+            && !self
+                .comps
+                .iter()
+                .any(|(_, m, _)| m == crate::systems::CONTROLLER)
+        {
+            return Err(at(
+                "controllers",
+                "controllers",
+                format!(
+                    "the system has no {} to set the kind of",
+                    crate::systems::CONTROLLER
+                ),
+            ));
+        }
+        Ok(())
     }
 }

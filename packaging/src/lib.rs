@@ -2,6 +2,7 @@
 //! experiment files and their runs, metrics, plots and reports, the soak test.
 
 pub mod experiment;
+pub mod fmu_docs;
 pub mod hand;
 pub mod package;
 pub mod plots;

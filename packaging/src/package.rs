@@ -7,15 +7,18 @@ use std::process::Command;
 
 use crate::zipping::zip_entries;
 
-/// Every FMU of the project, by crate: the next FMU is a model crate plus one line here.
-/// Each crate's library is `lib<crate with _>.so` and its hand-written documentation
-/// intro is `<crate>/doc/intro.html`.
-pub const FMUS: &[&str] = &[
-    "fmu-plant",
-    "fmu-controller",
-    "fmu-grasp-object",
-    "fmu-hand-command",
-    "fmu-wire-actuator",
+/// Every FMU of the project: its crate, and the sections of docs/model-reference.md its
+/// documentation/index.html shows (its example is packaging/experiments/examples/<model>.toml).
+/// The next FMU is a model crate plus one line here.
+pub const FMUS: &[(&str, &[&str])] = &[
+    ("fmu-plant", &["0", "1", "6"]),
+    ("fmu-controller", &["0", "2", "6"]),
+    ("fmu-grasp-object", &["0", "3", "5", "6"]),
+    ("fmu-hand-command", &["0", "4", "5", "6"]),
+    (
+        "fmu-wire-actuator",
+        &["0", "8", "1.1", "1.2", "1.5", "1.6", "1.7", "1.10", "6"],
+    ),
 ];
 
 /// The shared library cargo builds for an FMU crate.
@@ -69,7 +72,7 @@ fn cargo_build(release: bool) -> Result<(), String> {
     if release {
         cmd.arg("--release");
     }
-    for f in FMUS {
+    for (f, _) in FMUS {
         cmd.args(["-p", f]);
     }
     let status = cmd.status().map_err(|e| format!("cannot run cargo: {e}"))?;
@@ -79,37 +82,86 @@ fn cargo_build(release: bool) -> Result<(), String> {
         .ok_or_else(|| "cargo build of the FMU crates failed".into())
 }
 
+/// One FMU as built: its modelDescription, the archive entries but the documentation,
+/// and the sections its documentation shows.
+struct Built {
+    md: model_description::FmiModelDescription,
+    entries: Vec<(String, Vec<u8>)>,
+    sections: &'static [&'static str],
+}
+
+fn write_fmu(out: &Path, b: &Built, example: Option<(&str, &[u8])>) -> Result<PathBuf, String> {
+    let id = &b.md.co_simulation.model_identifier;
+    let body = crate::fmu_docs::body(id, b.sections, example.map(|e| e.0))?;
+    let mut entries = b.entries.clone();
+    entries.push((
+        "documentation/index.html".into(),
+        model_description::doc::html(&b.md, &body).into_bytes(),
+    ));
+    if let Some((_, png)) = example {
+        entries.push(("documentation/response.png".into(), png.to_vec()));
+    }
+    let dest = out.join(format!("{id}.fmu"));
+    fs::write(&dest, zip_entries(&mut entries)?).map_err(|e| format!("{}: {e}", dest.display()))?;
+    Ok(dest)
+}
+
 /// Build and package every FMU into `out`, then every system of `systems::all()` whose
 /// FMUs are all there (ours, plus `extra` FMUs of other tools that are shipped inside a
 /// system only); returns the written paths.
+///
+/// The documentation's expected-response figures are computed by running the packaged
+/// FMUs, so the FMUs and systems are written twice: first without the figures, which
+/// the examples then run, and again with them.
 pub fn build_all(out: &Path, extra: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
     cargo_build(true)?;
     fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let mut written = Vec::new();
-    for package in FMUS {
+    let mut built = Vec::new();
+    for (package, sections) in FMUS {
         let lib = target_dir().join("release").join(lib_file(package));
         let xml = description_of(&lib)?;
         let md = model_description::parse(&xml)
             .map_err(|e| format!("{package}: modelDescription does not parse: {e}"))?;
         let id = md.co_simulation.model_identifier.clone();
-        let intro_path = workspace_root().join(package).join("doc/intro.html");
-        let intro = fs::read_to_string(&intro_path)
-            .map_err(|e| format!("{}: {e}", intro_path.display()))?;
-        let html = model_description::doc::html(&md, &intro);
         let so = fs::read(&lib).map_err(|e| format!("{}: {e}", lib.display()))?;
         let (folder, ext) = cosim::importer::platform();
-        let mut entries: Vec<(String, Vec<u8>)> = vec![
+        let entries = vec![
             ("modelDescription.xml".into(), xml.into_bytes()),
             (format!("binaries/{folder}/{id}.{ext}"), so),
-            ("documentation/index.html".into(), html.into_bytes()),
         ];
-        let dest = out.join(format!("{id}.fmu"));
-        fs::write(&dest, zip_entries(&mut entries)?)
-            .map_err(|e| format!("{}: {e}", dest.display()))?;
-        println!("wrote {} ({})", dest.display(), md.guid);
-        written.push(dest);
+        built.push(Built {
+            md,
+            entries,
+            sections,
+        });
     }
-    let mut fmus = written.clone();
+    let mut written = Vec::new();
+    for b in &built {
+        written.push(write_fmu(out, b, None)?);
+    }
+    let systems = write_systems(out, &written, extra, false)?;
+    let work = cosim::system::TempDir::new_in(None, "examples")?;
+    for (b, path) in built.iter().zip(&written) {
+        let id = &b.md.co_simulation.model_identifier;
+        if let Some((toml, png)) = crate::fmu_docs::example(id, out, &work.0)? {
+            write_fmu(out, b, Some((&toml, &png)))?;
+        }
+        println!("wrote {} ({})", path.display(), b.md.guid);
+    }
+    let again = write_systems(out, &written, extra, true)?;
+    debug_assert_eq!(systems, again);
+    written.extend(again);
+    Ok(written)
+}
+
+fn write_systems(
+    out: &Path,
+    ours: &[PathBuf],
+    extra: &[PathBuf],
+    announce: bool,
+) -> Result<Vec<PathBuf>, String> {
+    let mut written = Vec::new();
+    let mut fmus = ours.to_vec();
     fmus.extend(extra.iter().cloned());
     let mut models = Vec::new();
     for f in &fmus {
@@ -121,13 +173,19 @@ pub fn build_all(out: &Path, extra: &[PathBuf]) -> Result<Vec<PathBuf>, String> 
             .iter()
             .find(|p| !models.iter().any(|m| m == p.model))
         {
-            println!(
-                "skipped {}.ssp: it needs {}.fmu (give it with --extra-fmu)",
-                sys.name, p.model
-            );
+            if announce {
+                println!(
+                    "skipped {}.ssp: it needs {}.fmu (give it with --extra-fmu)",
+                    sys.name, p.model
+                );
+            }
             continue;
         }
-        written.push(crate::ssp::write(out, &sys, &fmus, sma_physics::TS)?);
+        let path = crate::ssp::write(out, &sys, &fmus, sma_physics::TS)?;
+        if announce {
+            println!("wrote {}", path.display());
+        }
+        written.push(path);
     }
     Ok(written)
 }

@@ -161,11 +161,8 @@ fn run_one(sys: &System, exp: &Experiment, label: &str, mut spec: RunSpec) -> Re
     })
 }
 
-/// Run every experiment, writing CSVs (and plots) into `out`.
+/// Run every experiment, writing CSVs (and plots) into `out`, with a progress bar.
 pub fn run_all(exps: Vec<Experiment>, out: &Path, plots: bool) -> Result<Vec<Outcome>, String> {
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    // FMUs and systems are unpacked inside the output folder, and removed after
-    let work = cosim::system::TempDir::new_in(Some(out), ".work")?;
     let total: u64 = exps
         .iter()
         .map(|e| e.observers.as_ref().map_or(e.runs.len(), |o| o.0.len()) as u64)
@@ -176,6 +173,23 @@ pub fn run_all(exps: Vec<Experiment>, out: &Path, plots: bool) -> Result<Vec<Out
             .unwrap()
             .progress_chars("=> "),
     );
+    run_with(exps, out, plots, bar)
+}
+
+/// As `run_all` with plots, without a progress bar (the FMUs' documentation examples).
+pub fn run_all_quiet(exps: Vec<Experiment>, out: &Path) -> Result<Vec<Outcome>, String> {
+    run_with(exps, out, true, ProgressBar::hidden())
+}
+
+fn run_with(
+    exps: Vec<Experiment>,
+    out: &Path,
+    plots: bool,
+    bar: ProgressBar,
+) -> Result<Vec<Outcome>, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    // FMUs and systems are unpacked inside the output folder, and removed after
+    let work = cosim::system::TempDir::new_in(Some(out), ".work")?;
     let mut outcomes = Vec::new();
     for exp in exps {
         bar.set_message(exp.id.clone());

@@ -216,6 +216,5 @@ pub fn write(
     let dest = dist.join(format!("{}.ssp", sys.name));
     let zipped = crate::zipping::zip_entries(&mut entries)?;
     std::fs::write(&dest, zipped).map_err(|e| format!("{}: {e}", dest.display()))?;
-    println!("wrote {}", dest.display());
     Ok(dest)
 }

@@ -66,7 +66,9 @@ impl Filter {
     /// of (s + λ)⁴ and B = [0, 0, 0, λ⁴]. With the input written as x(t_k + τ) =
     /// x_k + (x_{k+1} − x_k)·τ/ts, the system augmented by the input and its slope,
     ///
-    ///     d/dτ [z, v, w] = [A·z + B·v, w/ts, 0],   v(0) = x_k, w(0) = x_{k+1} − x_k,
+    /// ```text
+    /// d/dτ [z, v, w] = [A·z + B·v, w/ts, 0],   v(0) = x_k, w(0) = x_{k+1} − x_k,
+    /// ```
     ///
     /// is linear and autonomous, so one matrix exponential of the 6×6 augmented matrix
     /// over ts gives Φ = e^{A·ts} and both input columns exactly.

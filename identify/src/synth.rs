@@ -71,7 +71,16 @@ impl Encoder {
             .map(|&a| {
                 let y = a + self.sigma * rng.normal();
                 if self.step > 0.0 {
-                    (y / self.step).round() * self.step
+                    // Counts over counts per degree where that is a whole number, so
+                    // that 0.1° steps print as 50.7, not 50.7000000001.
+                    let q = (y / self.step).round();
+                    let per = 1.0 / self.step;
+                    // (+ 0.0 turns a −0 into 0.)
+                    if (per - per.round()).abs() < 1e-9 {
+                        q / per.round() + 0.0
+                    } else {
+                        q * self.step + 0.0
+                    }
                 } else {
                     y
                 }

@@ -8,7 +8,9 @@
 //! * [`data`]: the CSV format and its checks; [`synth`]: synthetic recordings;
 //! * [`cli`]: the two commands as functions that write their outputs into a folder.
 
+pub mod calibrate;
 pub mod data;
+pub mod lm;
 pub mod nominal;
 pub mod plant;
 pub mod synth;

@@ -1,0 +1,296 @@
+//! Plant parameters fitted to a recording. The model is the plant FMU's own code, run
+//! through its variable table: the recording's current drives it (held over each
+//! sample, from rest), and the fit minimises the sum of squared angle errors (deg) over
+//! every sample, by Levenberg–Marquardt inside bounds ([`crate::lm`]).
+//!
+//! Any Real parameter of the plant can be fitted, by its FMU name and in the FMU's
+//! units (SI; temperatures in K, angles in rad). Default bounds, intersected with the
+//! variable's own declared range:
+//!
+//! | parameter | default bounds |
+//! |---|---|
+//! | `h` | [20, 500] W/(m²·K) |
+//! | `cp` | [300, 2000] J/(kg·K) |
+//! | temperatures `Ta`, `Ms`, `Mf`, `As`, `Af` | start ± 30 K |
+//! | `theta0` | [−10°, 30°] in rad |
+//! | `Omega` (negative) | [4·start, start/4] |
+//! | `k_s`, `Theta` (may be 0) | [0, 4·start] |
+//! | any other (positive) | [start/4, 4·start] |
+//!
+//! Every proposed set goes through the plant's own validity check first; a set it
+//! refuses is never run, and counts as a failed step.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::data::Recording;
+use crate::lm;
+use crate::plant::{real_parameter, Plant};
+
+/// One fitted parameter: name, start and bounds (FMU units).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Free {
+    pub name: String,
+    pub start: f64,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// Default bounds for a parameter with start value `start`.
+pub fn default_bounds(name: &str, start: f64) -> (f64, f64) {
+    match name {
+        "h" => (20.0, 500.0),
+        "cp" => (300.0, 2000.0),
+        "Ta" | "Ms" | "Mf" | "As" | "Af" => (start - 30.0, start + 30.0),
+        "theta0" => ((-10.0f64).to_radians(), 30.0f64.to_radians()),
+        "k_s" | "Theta" => (0.0, 4.0 * start.abs().max(f64::MIN_POSITIVE)),
+        _ if start < 0.0 => (4.0 * start, start / 4.0),
+        _ => (start / 4.0, 4.0 * start),
+    }
+}
+
+/// What to fit: the free parameters and the plant they sit in (its other parameters
+/// fixed at their present values).
+#[derive(Clone)]
+pub struct Setup {
+    pub plant: Plant,
+    pub free: Vec<Free>,
+    pub lm: lm::Options,
+}
+
+impl Setup {
+    /// The parameters `names` free, starting from the plant's present values, with the
+    /// default bounds replaced by `bounds` where given. Refuses unknown names, repeated
+    /// names, bounds for parameters that are not fitted, and a start outside its bounds.
+    pub fn new(
+        plant: Plant,
+        names: &[&str],
+        bounds: &[(String, f64, f64)],
+    ) -> Result<Setup, String> {
+        if names.is_empty() {
+            return Err("name at least one parameter to fit".into());
+        }
+        let mut free: Vec<Free> = Vec::new();
+        for &name in names {
+            let v = real_parameter(name)?;
+            if free.iter().any(|f| f.name == name) {
+                return Err(format!("{name} is named twice in the parameters to fit"));
+            }
+            let start = plant.get(name)?;
+            let (mut lo, mut hi) = default_bounds(name, start);
+            if let Some(m) = v.meta.min {
+                lo = lo.max(m);
+            }
+            if let Some(m) = v.meta.max {
+                hi = hi.min(m);
+            }
+            free.push(Free {
+                name: name.to_owned(),
+                start,
+                lo,
+                hi,
+            });
+        }
+        for (name, lo, hi) in bounds {
+            let f = free.iter_mut().find(|f| &f.name == name).ok_or_else(|| {
+                format!("bounds for {name}, which is not among the parameters to fit")
+            })?;
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(format!(
+                    "bounds {name} = {lo}:{hi}: need finite lower < upper"
+                ));
+            }
+            f.lo = *lo;
+            f.hi = *hi;
+        }
+        for f in &free {
+            if !(f.lo..=f.hi).contains(&f.start) {
+                let unit = real_parameter(&f.name)?.meta.unit.unwrap_or("-");
+                return Err(format!(
+                    "the start value {} {unit} of {} lies outside its bounds [{}, {}] (bounds are in the FMU's units, {unit})",
+                    f.start, f.name, f.lo, f.hi
+                ));
+            }
+        }
+        plant
+            .check()
+            .map_err(|e| format!("the plant's start parameters are refused: {e}"))?;
+        Ok(Setup {
+            plant,
+            free,
+            lm: lm::Options::default(),
+        })
+    }
+
+    /// The plant with the free parameters at `p`, or the plant's refusal.
+    pub fn plant_at(&self, p: &[f64]) -> Result<Plant, String> {
+        let mut m = self.plant;
+        for (f, &x) in self.free.iter().zip(p) {
+            m.set(&f.name, x)?;
+        }
+        m.check()?;
+        Ok(m)
+    }
+}
+
+/// One fitted parameter in the report.
+#[derive(Clone, Debug, Serialize)]
+pub struct Fitted {
+    pub name: String,
+    pub unit: String,
+    pub start: f64,
+    pub value: f64,
+    /// Standard error from the Jacobian at the optimum: σ²·(JᵀJ)⁻¹, σ² = SSR/(n − p).
+    pub std_error: f64,
+    /// The further uncertainty from the plant's piecewise-smooth output (see `lm`), not
+    /// in `std_error`: an estimate, from the spread of the smoothing step's targets.
+    pub roughness_error: f64,
+    /// Both together: sqrt(std_error² + roughness_error²).
+    pub total_error: f64,
+    pub lower: f64,
+    pub upper: f64,
+    pub at_bound: bool,
+}
+
+/// The calibration and how well it fits.
+#[derive(Clone, Debug, Serialize)]
+pub struct Calibration {
+    pub parameters: Vec<Fitted>,
+    /// Correlation matrix of the estimates, in the order of `parameters`.
+    pub correlations: Vec<Vec<f64>>,
+    /// RMS of the angle error at the optimum (deg).
+    pub residual_rms_deg: f64,
+    /// RMS of the angle error with the start values (deg).
+    pub start_rms_deg: f64,
+    pub samples: usize,
+    pub degrees_of_freedom: usize,
+    pub iterations: usize,
+    /// Plant runs, refused proposals included.
+    pub evaluations: usize,
+    /// Proposed sets the plant's validity check refused.
+    pub refused: usize,
+    pub stop: String,
+    /// What the final smoothing step did (see `lm`).
+    pub smoothing: String,
+    /// Where Levenberg–Marquardt itself stopped, before the smoothing step.
+    pub lm_values: Vec<f64>,
+    pub fit_time_s: f64,
+    /// Relative step of the finite-difference Jacobian.
+    pub fd_step: f64,
+    /// The fitted plant's angle at every sample (deg); not in the JSON.
+    #[serde(skip)]
+    pub fitted_angle: Vec<f64>,
+}
+
+impl Calibration {
+    pub fn value(&self, name: &str) -> Option<&Fitted> {
+        self.parameters.iter().find(|p| p.name == name)
+    }
+}
+
+/// Fit the free parameters to the recording.
+pub fn calibrate(rec: &Recording, setup: &Setup) -> Result<Calibration, String> {
+    let n = rec.len();
+    let np = setup.free.len();
+    if n < 10 * (np + 1) {
+        return Err(format!(
+            "{}, line {} (the last row): {n} samples are too few to fit {np} parameter(s) (at least {})",
+            rec.source,
+            rec.lines[n - 1],
+            10 * (np + 1)
+        ));
+    }
+    let t0 = Instant::now();
+    let mut buf = Vec::with_capacity(n);
+    let mut residuals = |p: &[f64]| -> Result<Vec<f64>, String> {
+        setup
+            .plant_at(p)?
+            .run_into(&rec.current, rec.ts, &mut buf)?;
+        Ok(buf.iter().zip(&rec.angle).map(|(s, m)| s - m).collect())
+    };
+    let p0: Vec<f64> = setup.free.iter().map(|f| f.start).collect();
+    let lo: Vec<f64> = setup.free.iter().map(|f| f.lo).collect();
+    let hi: Vec<f64> = setup.free.iter().map(|f| f.hi).collect();
+    let start_ssr: f64 = residuals(&p0)?.iter().map(|r| r * r).sum();
+    let o = lm::fit(&mut residuals, &p0, &lo, &hi, &setup.lm)?;
+    let fit_time_s = t0.elapsed().as_secs_f64();
+    let dof = n - np;
+    // σ² = SSR/(n − p) and cov = σ²·(JᵀJ)⁻¹, J the finite-difference Jacobian at the optimum.
+    let sigma2 = o.ssr / dof as f64;
+    let jtj = o.jacobian.transpose() * &o.jacobian;
+    let cov = jtj
+        .clone()
+        .try_inverse()
+        .map(|m| m * sigma2)
+        .ok_or("the parameters are not identifiable from this recording: the Jacobian at the optimum is singular (the angle does not depend on some of them, or two act alike)")?;
+    let se: Vec<f64> = (0..np).map(|i| cov[(i, i)].max(0.0).sqrt()).collect();
+    let correlations = (0..np)
+        .map(|i| (0..np).map(|j| cov[(i, j)] / (se[i] * se[j])).collect())
+        .collect();
+    let parameters = setup
+        .free
+        .iter()
+        .enumerate()
+        .map(|(i, f)| Fitted {
+            name: f.name.clone(),
+            unit: real_parameter(&f.name)
+                .ok()
+                .and_then(|v| v.meta.unit)
+                .unwrap_or("")
+                .to_owned(),
+            start: f.start,
+            value: o.p[i],
+            std_error: se[i],
+            roughness_error: o.roughness[i],
+            total_error: se[i].hypot(o.roughness[i]),
+            lower: f.lo,
+            upper: f.hi,
+            at_bound: o.at_bound[i],
+        })
+        .collect();
+    let fitted_angle = setup.plant_at(&o.p)?.run(&rec.current, rec.ts)?;
+    Ok(Calibration {
+        parameters,
+        correlations,
+        residual_rms_deg: (o.ssr / n as f64).sqrt(),
+        start_rms_deg: (start_ssr / n as f64).sqrt(),
+        samples: n,
+        degrees_of_freedom: dof,
+        iterations: o.iterations,
+        evaluations: o.evaluations,
+        refused: o.refused,
+        stop: o.stop,
+        smoothing: o.smoothing,
+        lm_values: o.p_lm,
+        fit_time_s,
+        fd_step: setup.lm.fd_step,
+        fitted_angle,
+    })
+}
+
+/// The fitted values as an SSP parameter set (SSV 1.0) named `name`, for the plant FMU.
+pub fn to_ssv(cal: &Calibration, name: &str) -> String {
+    let values: Vec<(String, cosim::Literal)> = cal
+        .parameters
+        .iter()
+        .map(|p| (p.name.clone(), cosim::Literal::Real(p.value)))
+        .collect();
+    cosim::ssp::ParameterSet::new(name, &values).to_xml()
+}
+
+/// "h=20:500,cp=300:2000" as bounds.
+pub fn parse_bounds(s: &str) -> Result<Vec<(String, f64, f64)>, String> {
+    s.split(',')
+        .map(str::trim)
+        .filter(|x| !x.is_empty())
+        .map(|item| {
+            let bad = || format!("bounds \"{item}\": write name=lower:upper, e.g. h=20:500");
+            let (name, range) = item.split_once('=').ok_or_else(bad)?;
+            let (lo, hi) = range.split_once(':').ok_or_else(bad)?;
+            let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
+            let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
+            Ok((name.trim().to_owned(), lo, hi))
+        })
+        .collect()
+}

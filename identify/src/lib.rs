@@ -9,10 +9,12 @@
 //! * [`cli`]: the two commands as functions that write their outputs into a folder.
 
 pub mod calibrate;
+pub mod cli;
 pub mod data;
 pub mod lm;
 pub mod nominal;
 pub mod plant;
+pub mod plot;
 pub mod synth;
 
 pub use data::{Checks, Recording};

@@ -7,6 +7,7 @@
 //! run takes about 16 ms here, one fit about 0.3–0.5 s, so the 20 noisy fits stay well
 //! under a minute.
 
+use std::path::Path;
 use std::time::Instant;
 
 use identify::calibrate::{calibrate, to_ssv, Calibration, Setup};
@@ -134,4 +135,47 @@ fn the_parameter_set_is_an_ssv_file_the_master_reads() {
     for (p, f) in set.parameters.parameters.iter().zip(&c.parameters) {
         assert_eq!(p.literal(), Some(cosim::Literal::Real(f.value)));
     }
+}
+
+#[test]
+fn the_bundled_recording_calibrates_and_identifies() {
+    let csv = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/synthetic_rig.csv");
+    let out = std::env::temp_dir().join(format!("identify-test-{}", std::process::id()));
+    let s = identify::cli::calibrate(&csv, &out.join("calibrate"), &["h", "cp"], &[]).unwrap();
+    eprintln!("{s}");
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("calibrate/calibration.json")).unwrap(),
+    )
+    .unwrap();
+    for (i, truth) in [H, CP].into_iter().enumerate() {
+        let p = &json["parameters"][i];
+        let (v, se) = (
+            p["value"].as_f64().unwrap(),
+            p["std_error"].as_f64().unwrap(),
+        );
+        assert!((v - truth).abs() <= 3.0 * se, "{p}");
+    }
+    assert!(out.join("calibrate/calibrated.ssv").exists());
+    assert!(
+        std::fs::metadata(out.join("calibrate/calibration.png"))
+            .unwrap()
+            .len()
+            > 10_000
+    );
+    let s = identify::cli::identify(&csv, &out.join("identify"), 10.0, 2.0).unwrap();
+    eprintln!("{s}");
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("identify/nominal_model.json")).unwrap(),
+    )
+    .unwrap();
+    for k in ["a0", "a1", "a2", "a3", "g_hat"] {
+        assert!(json[k].as_f64().unwrap().is_finite(), "{k}");
+    }
+    assert!(
+        std::fs::metadata(out.join("identify/nominal_model.png"))
+            .unwrap()
+            .len()
+            > 10_000
+    );
+    let _ = std::fs::remove_dir_all(&out);
 }

@@ -1,0 +1,229 @@
+//! The two commands as functions: each reads a CSV recording, writes its outputs into a
+//! folder and returns a short text summary (`smafmu identify` and `smafmu calibrate`).
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::calibrate::{self, Setup};
+use crate::data::{Checks, Recording};
+use crate::nominal::{self, Options};
+use crate::plant::Plant;
+use crate::plot::{self, Curve, Panel};
+
+fn checks(plant: &Plant) -> Result<Checks, String> {
+    Ok(Checks {
+        i_max: plant.get("i_max")?,
+        ..Checks::default()
+    })
+}
+
+fn write(path: &Path, text: &str) -> Result<(), String> {
+    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn mkdir(out: &Path) -> Result<(), String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))
+}
+
+/// The nominal model of a recording: writes `nominal_model.json` and `nominal_model.png`.
+pub fn identify(csv: &Path, out_dir: &Path, lambda: f64, discard: f64) -> Result<String, String> {
+    let rec = Recording::load(csv, &checks(&Plant::new())?)?;
+    let m = nominal::identify(&rec, &Options { lambda, discard })?;
+    mkdir(out_dir)?;
+    let mut json = serde_json::to_value(&m).map_err(|e| e.to_string())?;
+    json["model"] = "d3theta/dt3 = a0 + a1*theta + a2*dtheta/dt + a3*d2theta/dt2 + g_hat*u, theta in deg, u in A".into();
+    json["source"] = csv.display().to_string().into();
+    let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n";
+    write(&out_dir.join("nominal_model.json"), &text)?;
+    let err: Vec<f64> = m
+        .simulated
+        .iter()
+        .zip(&rec.angle)
+        .map(|(s, a)| s - a)
+        .collect();
+    plot::panels(
+        &out_dir.join("nominal_model.png"),
+        &format!("Nominal model, open loop, against {}", file_name(csv)),
+        &rec.time,
+        &[
+            Panel {
+                title: format!(
+                    "angle: open-loop RMSE {:.3} deg (the model is simulated from the first angle, with the recorded current)",
+                    m.simulation_rmse
+                ),
+                y_desc: "angle (deg)",
+                curves: vec![
+                    Curve::line("recorded", &rec.angle, None),
+                    Curve::line("nominal model", &m.simulated, Some(0)),
+                ],
+            },
+            Panel {
+                title: "model - recorded".into(),
+                y_desc: "error (deg)",
+                curves: vec![Curve::dots("model - recorded", &err, 1)],
+            },
+            Panel {
+                title: "current".into(),
+                y_desc: "current (A)",
+                curves: vec![Curve::line("current", &rec.current, Some(2))],
+            },
+        ],
+    )?;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{}: {} samples, Ts = {} s; lambda = {lambda} rad/s, first {discard} s discarded ({} samples regressed)",
+        csv.display(),
+        rec.len(),
+        rec.ts,
+        m.regression_samples
+    );
+    let _ = writeln!(
+        s,
+        "  a0 = {:.7}  a1 = {:.7}  a2 = {:.7}  a3 = {:.7}  g_hat = {:.7}",
+        m.a0, m.a1, m.a2, m.a3, m.g_hat
+    );
+    let poles: Vec<String> = m
+        .poles
+        .iter()
+        .map(|p| {
+            if p.im == 0.0 {
+                format!("{:.4}", p.re)
+            } else {
+                format!("{:.4}{:+.4}j", p.re, p.im)
+            }
+        })
+        .collect();
+    let _ = writeln!(s, "  poles: {}", poles.join(", "));
+    let _ = writeln!(
+        s,
+        "  regression residual RMS {:.4} deg/s^3; open-loop simulation RMSE {:.4} deg",
+        m.regression_residual_rms, m.simulation_rmse
+    );
+    let _ = write!(
+        s,
+        "  wrote {}",
+        out_dir.join("nominal_model.json").display()
+    );
+    Ok(s)
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// Fit the plant parameters `fit` to a recording: writes `calibrated.ssv`,
+/// `calibration.json` and `calibration.png`. `bounds` replace the default bounds of
+/// the parameters they name (FMU units).
+pub fn calibrate(
+    csv: &Path,
+    out_dir: &Path,
+    fit: &[&str],
+    bounds: &[(String, f64, f64)],
+) -> Result<String, String> {
+    let plant = Plant::new();
+    let setup = Setup::new(plant, fit, bounds)?;
+    let rec = Recording::load(csv, &checks(&plant)?)?;
+    let cal = calibrate::calibrate(&rec, &setup)?;
+    mkdir(out_dir)?;
+    write(
+        &out_dir.join("calibrated.ssv"),
+        &calibrate::to_ssv(&cal, "calibrated"),
+    )?;
+    let mut json = serde_json::to_value(&cal).map_err(|e| e.to_string())?;
+    json["source"] = csv.display().to_string().into();
+    let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n";
+    write(&out_dir.join("calibration.json"), &text)?;
+    let err: Vec<f64> = cal
+        .fitted_angle
+        .iter()
+        .zip(&rec.angle)
+        .map(|(s, a)| s - a)
+        .collect();
+    let starts: Vec<f64> = setup.free.iter().map(|f| f.start).collect();
+    let at_start = setup.plant_at(&starts)?.run(&rec.current, rec.ts)?;
+    let fitted: Vec<String> = cal
+        .parameters
+        .iter()
+        .map(|p| format!("{} = {:.6} ± {:.2e}", p.name, p.value, p.std_error))
+        .collect();
+    plot::panels(
+        &out_dir.join("calibration.png"),
+        &format!(
+            "Calibrated plant against {}: {}",
+            file_name(csv),
+            fitted.join(", ")
+        ),
+        &rec.time,
+        &[
+            Panel {
+                title: format!("angle: residual RMS {:.4} deg", cal.residual_rms_deg),
+                y_desc: "angle (deg)",
+                curves: vec![
+                    Curve::line("measured", &rec.angle, None),
+                    Curve::line("plant with the start values", &at_start, Some(1)),
+                    Curve::line("calibrated plant", &cal.fitted_angle, Some(0)),
+                ],
+            },
+            Panel {
+                title: "calibrated - measured".into(),
+                y_desc: "error (deg)",
+                curves: vec![Curve::dots("calibrated - measured", &err, 1)],
+            },
+            Panel {
+                title: "current".into(),
+                y_desc: "current (A)",
+                curves: vec![Curve::line("current", &rec.current, Some(2))],
+            },
+        ],
+    )?;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{}: {} samples, Ts = {} s; fitted {} in {:.2} s ({} iterations, {} plant runs, {} proposals refused by the plant's check; {})",
+        csv.display(),
+        rec.len(),
+        rec.ts,
+        fit.join(", "),
+        cal.fit_time_s,
+        cal.iterations,
+        cal.evaluations,
+        cal.refused,
+        cal.stop
+    );
+    for p in &cal.parameters {
+        let _ = writeln!(
+            s,
+            "  {:<10} {:>14.6} ± {:<10.3e} {:<10} (roughness ± {:.1e}; start {}, bounds [{}, {}]{})",
+            p.name,
+            p.value,
+            p.std_error,
+            p.unit,
+            p.roughness_error,
+            p.start,
+            p.lower,
+            p.upper,
+            if p.at_bound {
+                ", AT A BOUND: the standard error does not hold"
+            } else {
+                ""
+            }
+        );
+    }
+    if cal.parameters.len() > 1 {
+        let _ = writeln!(s, "  correlations:");
+        for (p, row) in cal.parameters.iter().zip(&cal.correlations) {
+            let r: Vec<String> = row.iter().map(|c| format!("{c:+.3}")).collect();
+            let _ = writeln!(s, "    {:<10} {}", p.name, r.join("  "));
+        }
+    }
+    let _ = writeln!(
+        s,
+        "  residual RMS {:.4} deg (start values: {:.4} deg); final smoothing step: {}",
+        cal.residual_rms_deg, cal.start_rms_deg, cal.smoothing
+    );
+    let _ = write!(s, "  wrote {}", out_dir.join("calibrated.ssv").display());
+    Ok(s)
+}

@@ -82,6 +82,37 @@ enum Cmd {
         #[arg(long = "extra-fmu", value_name = "FMU")]
         extra_fmu: Vec<PathBuf>,
     },
+    /// The nominal linear model of a recording (CSV with time in s, current in A, angle
+    /// in deg) by state-variable-filter least squares: nominal_model.json and a plot.
+    Identify {
+        /// The recording: a header naming time, current and angle, then one row per sample.
+        data: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "results/identify")]
+        out: PathBuf,
+        /// Filter bandwidth in rad/s.
+        #[arg(long, default_value_t = 10.0)]
+        lambda: f64,
+        /// Seconds at the start left out of the regression.
+        #[arg(long, default_value_t = 2.0)]
+        discard: f64,
+    },
+    /// Fit plant parameters to a recording with the plant FMU's own model: calibrated.ssv
+    /// (an SSP parameter set), calibration.json and a plot.
+    Calibrate {
+        /// The recording (as for identify).
+        data: PathBuf,
+        /// Plant parameters to fit, by their FMU names (h,cp,CA,CM,...).
+        #[arg(long, value_delimiter = ',', required = true)]
+        fit: Vec<String>,
+        /// Output folder.
+        #[arg(long, default_value = "results/calibrate")]
+        out: PathBuf,
+        /// Bounds replacing the defaults, in the FMU's units (temperatures in K):
+        /// h=20:500,cp=300:2000.
+        #[arg(long)]
+        bounds: Option<String>,
+    },
     /// A long random closed loop (default 1 simulated hour): NaN, time, memory, digest.
     Soak {
         #[arg(long, default_value = "dist")]
@@ -291,6 +322,23 @@ fn main() -> ExitCode {
             }
             report::index(&out, &["finger", "hand"])?;
             println!("wrote {}", out.join("REPORT.md").display());
+            Ok(())
+        })(),
+        Cmd::Identify {
+            data,
+            out,
+            lambda,
+            discard,
+        } => identify::cli::identify(&data, &out, lambda, discard).map(|s| println!("{s}")),
+        Cmd::Calibrate {
+            data,
+            fit,
+            out,
+            bounds,
+        } => (|| {
+            let bounds = identify::calibrate::parse_bounds(bounds.as_deref().unwrap_or(""))?;
+            let fit: Vec<&str> = fit.iter().map(String::as_str).collect();
+            println!("{}", identify::cli::calibrate(&data, &out, &fit, &bounds)?);
             Ok(())
         })(),
         Cmd::Soak {

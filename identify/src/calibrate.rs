@@ -18,7 +18,9 @@
 //! | any other (positive) | [start/4, 4·start] |
 //!
 //! Every proposed set goes through the plant's own validity check first; a set it
-//! refuses is never run, and counts as a failed step.
+//! refuses is never run, and counts as a failed step. The plant starts from rest at
+//! its `theta0` (0 by default): a recording that does not start at rest at that angle
+//! needs `theta0` fitted too, or trimming.
 
 use std::time::Instant;
 
@@ -293,4 +295,73 @@ pub fn parse_bounds(s: &str) -> Result<Vec<(String, f64, f64)>, String> {
             Ok((name.trim().to_owned(), lo, hi))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn setup_refuses_what_cannot_be_fitted() {
+        let p = Plant::new();
+        let e = Setup::new(p, &["hh"], &[]).err().unwrap();
+        assert!(
+            e.contains("\"hh\" is not a Real parameter") && e.contains("cp"),
+            "{e}"
+        );
+        let e = Setup::new(p, &["n_sub"], &[]).err().unwrap();
+        assert!(e.contains("not a Real parameter"), "{e}");
+        let e = Setup::new(p, &["theta"], &[]).err().unwrap();
+        assert!(e.contains("not a Real parameter"), "{e}");
+        let e = Setup::new(p, &["h", "h"], &[]).err().unwrap();
+        assert!(e.contains("named twice"), "{e}");
+        let e = Setup::new(p, &["h"], &[("cp".into(), 1.0, 2.0)])
+            .err()
+            .unwrap();
+        assert!(e.contains("not among the parameters to fit"), "{e}");
+        let e = Setup::new(p, &["h"], &[("h".into(), 5.0, 1.0)])
+            .err()
+            .unwrap();
+        assert!(e.contains("lower < upper"), "{e}");
+        // Bounds in degC for a temperature that the FMU takes in K.
+        let e = Setup::new(p, &["As"], &[("As".into(), 70.0, 80.0)])
+            .err()
+            .unwrap();
+        assert!(
+            e.contains("outside its bounds [70, 80]") && e.contains("K"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn default_bounds_follow_the_parameter() {
+        let s = Setup::new(Plant::new(), &["h", "cp", "Mf", "Omega", "k_s", "J0"], &[]).unwrap();
+        let b: Vec<(f64, f64)> = s.free.iter().map(|f| (f.lo, f.hi)).collect();
+        assert_eq!(b[0], (20.0, 500.0));
+        assert_eq!(b[1], (300.0, 2000.0));
+        assert!((b[2].0 - (35.86 + 273.15 - 30.0)).abs() < 1e-9);
+        assert_eq!(b[3], (-8.24e9, -0.515e9));
+        assert_eq!(b[4], (0.0, 800.0));
+        assert_eq!(b[5], (1e-5, 1.6e-4));
+    }
+
+    #[test]
+    fn a_set_the_plant_refuses_is_not_run() {
+        // Mf below Ta: the rest state would not be martensitic.
+        let s = Setup::new(Plant::new(), &["Mf"], &[]).unwrap();
+        let e = s.plant_at(&[290.0]).err().unwrap();
+        assert!(e.contains("Ta") && e.contains("Mf"), "{e}");
+        assert!(s.plant_at(&[310.0]).is_ok());
+    }
+
+    #[test]
+    fn bounds_parse() {
+        assert_eq!(
+            parse_bounds("h=20:500, cp=300:2000").unwrap(),
+            vec![("h".into(), 20.0, 500.0), ("cp".into(), 300.0, 2000.0)]
+        );
+        assert!(parse_bounds("").unwrap().is_empty());
+        assert!(parse_bounds("h=20").is_err());
+        assert!(parse_bounds("h:20:30").is_err());
+    }
 }

@@ -194,4 +194,24 @@ mod tests {
             assert_eq!(R.acquire(h).err(), Some(Refusal::NotLive));
         }
     }
+
+    #[test]
+    fn a_freed_handle_stays_refused_while_its_slot_lives_again() {
+        static R: Registry = Registry::new();
+        let old = R.register(8 as *mut c_void).unwrap();
+        R.unregister(R.acquire(old).unwrap());
+        // go once round the slots, so that the next instance takes the old one's slot
+        let mut new = old;
+        for _ in 0..CAPACITY {
+            new = R.register(16 as *mut c_void).unwrap();
+            if decode(new).unwrap().0 == decode(old).unwrap().0 {
+                break;
+            }
+            R.unregister(R.acquire(new).unwrap());
+        }
+        assert_eq!(decode(new).unwrap().0, decode(old).unwrap().0);
+        assert_ne!(new, old);
+        assert_eq!(R.acquire(old).err(), Some(Refusal::NotLive));
+        assert_eq!(R.acquire(new).unwrap().ptr(), 16 as *mut c_void);
+    }
 }

@@ -193,6 +193,11 @@ pub struct ObserversSpec {
     pub periods_per_run: f64,
     /// Nominal model d3theta = a0 + a1 theta + a2 dtheta + a3 ddtheta + g_n u (theta in deg).
     pub nominal: [f64; 5],
+    /// The identification run, [period, duration]: the plant driven by the same u with
+    /// this period, and the nominal model identified from it (SVF least squares) beside
+    /// `nominal` in the report.
+    #[serde(default)]
+    pub identify: Option<[Quantity; 2]>,
 }
 
 /// Where in the text `needle` first appears, as "line N".
@@ -264,6 +269,10 @@ pub fn sample(q: &Quantity, ts: f64) -> Result<usize, String> {
     Ok(k.round() as usize)
 }
 
+/// An observers experiment: (periods, periods per run, nominal model, identification run
+/// (period, duration)).
+pub type Observers = (Vec<f64>, f64, [f64; 5], Option<(f64, f64)>);
+
 /// A parsed, checked experiment: everything a run needs.
 #[derive(Debug, Clone)]
 pub struct Experiment {
@@ -284,7 +293,7 @@ pub struct Experiment {
     pub metrics: Vec<Metric>,
     pub plots: Vec<PlotSpec>,
     pub claims: Vec<Claim>,
-    pub observers: Option<(Vec<f64>, f64, [f64; 5])>,
+    pub observers: Option<Observers>,
     /// kind = "hand": the §10 section, with windows where posture and object hold.
     pub hand: bool,
     /// What the user set, for the report: (what, value).
@@ -635,7 +644,14 @@ impl Experiment {
                     .map(finite_seconds)
                     .collect::<Result<Vec<_>, _>>()
                     .map_err(|e| at("observers.periods", "periods", e))?;
-                Some((periods, o.periods_per_run, o.nominal))
+                let identify = match &o.identify {
+                    Some([p, d]) => Some((
+                        finite_seconds(p).map_err(|e| at("observers.identify", "identify", e))?,
+                        finite_seconds(d).map_err(|e| at("observers.identify", "identify", e))?,
+                    )),
+                    None => None,
+                };
+                Some((periods, o.periods_per_run, o.nominal, identify))
             }
             (Some(k), None) if k == "observers" => {
                 return Err(at(

@@ -1,6 +1,7 @@
 //! `smafmu run`: experiment files through the packaged FMUs with the general master,
 //! then CSVs, plots and a report. Every number in the report comes from these runs.
 
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -161,11 +162,109 @@ fn run_one(sys: &System, exp: &Experiment, label: &str, mut spec: RunSpec) -> Re
     })
 }
 
+/// The identification run of an observers experiment: the plant driven by u with period
+/// `p` for `duration`, and the nominal model identified from its current and angle by the
+/// SVF least squares of `smafmu identify`, tabulated beside the file's `nominal`.
+fn identification(
+    sys: &System,
+    exp: &Experiment,
+    p: f64,
+    duration: f64,
+    ts: f64,
+    nominal: [f64; 5],
+) -> Result<(Run, String), String> {
+    let n = (duration / ts).round() as usize;
+    let u: Vec<f64> = (0..=n).map(|k| excitation(p, k, ts)).collect();
+    let mut spec = spec_of(exp, &[]);
+    spec.stop_time = Some(n as f64 * ts);
+    spec.stimuli = [
+        "plant.current",
+        "vgeso.current_applied",
+        "leso.current_applied",
+    ]
+    .map(|t| Stimulus::new(t, Shape::Samples(u.clone()), None))
+    .to_vec();
+    spec.record
+        .extend(["plant.current", "plant.theta"].map(String::from));
+    let mut run = run_one(sys, exp, &format!("identification P{p}"), spec)?;
+    // like the other runs, with the file's nominal model beside the plant
+    let th: Vec<f64> = run
+        .results
+        .need("plant.theta")?
+        .iter()
+        .map(|x| x.to_degrees())
+        .collect();
+    let nom = nominal_model(th[0], &u, nominal, ts);
+    run.results.names.push("nominal_model_theta".into());
+    run.results
+        .units
+        .push((Some("rad".into()), Some("deg".into())));
+    run.results
+        .cols
+        .push(nom.iter().map(|x| x.to_radians()).collect());
+    let r = &run.results;
+    let rec = identify::data::Recording::from_columns(
+        &format!("{} identification run", exp.id),
+        r.time().to_vec(),
+        r.need("plant.current")?.to_vec(),
+        r.need("plant.theta")?
+            .iter()
+            .map(|x| x.to_degrees())
+            .collect(),
+    );
+    let m = identify::nominal::identify(&rec, &identify::nominal::Options::default())?;
+    let mut s = format!(
+        "\nThe nominal model identified from this experiment's identification run (u with P = {p} s, {duration} s, \
+         the plant FMU's current and angle; SVF least squares with λ = {} rad/s after the first {} s, as \
+         `smafmu identify` does), beside the coefficients the file gives:\n\n\
+         | coefficient | in the file | identified here | relative difference |\n|---|---|---|---|\n",
+        m.lambda, m.discard_s
+    );
+    for ((name, given), got) in ["a0", "a1", "a2", "a3", "g_hat"]
+        .iter()
+        .zip(nominal)
+        .zip(m.coefficients())
+    {
+        let _ = writeln!(
+            s,
+            "| {name} | {given} | {got:.7} | {:+.1e} |",
+            (got - given) / given
+        );
+    }
+    let poles: Vec<String> = m
+        .poles
+        .iter()
+        .map(|q| {
+            if q.im == 0.0 {
+                format!("{:.4}", q.re)
+            } else {
+                format!(
+                    "{:.4} {} {:.4}j",
+                    q.re,
+                    if q.im < 0.0 { "−" } else { "+" },
+                    q.im.abs()
+                )
+            }
+        })
+        .collect();
+    let _ = writeln!(
+        s,
+        "\nPoles {}; regression residual RMS {:.3} deg/s³.",
+        poles.join(", "),
+        m.regression_residual_rms
+    );
+    Ok((run, s))
+}
+
 /// Run every experiment, writing CSVs (and plots) into `out`, with a progress bar.
 pub fn run_all(exps: Vec<Experiment>, out: &Path, plots: bool) -> Result<Vec<Outcome>, String> {
     let total: u64 = exps
         .iter()
-        .map(|e| e.observers.as_ref().map_or(e.runs.len(), |o| o.0.len()) as u64)
+        .map(|e| {
+            e.observers
+                .as_ref()
+                .map_or(e.runs.len(), |o| o.0.len() + o.3.is_some() as usize) as u64
+        })
         .sum();
     let bar = ProgressBar::new(total);
     bar.set_style(
@@ -197,7 +296,7 @@ fn run_with(
             .map_err(|e| format!("{}: {e}", exp.path.display()))?;
         let mut runs = Vec::new();
         let mut extra = String::new();
-        if let Some((periods, per_run, nominal)) = exp.observers.clone() {
+        if let Some((periods, per_run, nominal, identify)) = exp.observers.clone() {
             let ts = exp.step.unwrap_or(sma_physics::TS);
             let mut table = Vec::new();
             for p in periods {
@@ -256,6 +355,12 @@ fn run_with(
                 bar.inc(1);
             }
             extra = crate::report::observer_table(&table);
+            if let Some((p, duration)) = identify {
+                let (run, text) = identification(&sys, &exp, p, duration, ts, nominal)?;
+                runs.push(run);
+                bar.inc(1);
+                extra.push_str(&text);
+            }
         } else {
             for (label, start, kind) in &exp.runs {
                 let mut start = start.clone();

@@ -22,6 +22,55 @@ impl Description {
     }
 }
 
+/// Where a binary's GUID comes from (part of `export_fmu!`). Without the `baked-guid`
+/// feature: from the modelDescription generated at run time from the variable table,
+/// which the extra export `smafmu_model_description` hands to packaging.
+#[cfg(not(feature = "baked-guid"))]
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __guid_and_description {
+    () => {
+        static DESCRIPTION: std::sync::OnceLock<$crate::export::Description> =
+            std::sync::OnceLock::new();
+
+        /// This binary's modelDescription.xml and GUID, generated once from the table.
+        pub fn description() -> &'static $crate::export::Description {
+            DESCRIPTION.get_or_init($crate::export::Description::of::<M>)
+        }
+
+        /// The GUID fmi2Instantiate checks.
+        pub fn guid() -> &'static str {
+            &description().guid
+        }
+
+        /// Not an FMI function: the modelDescription.xml this binary was built from,
+        /// so packaging writes exactly what the binary checks its GUID against.
+        #[no_mangle]
+        pub extern "C" fn smafmu_model_description() -> *const c_char {
+            std::panic::catch_unwind(|| description().xml.as_ptr()).unwrap_or(std::ptr::null())
+        }
+    };
+}
+
+/// With the `baked-guid` feature (the shipped binaries, see `smafmu build`): the GUID is a
+/// constant, `SMAFMU_GUID_<crate name>` at build time, which packaging takes from a build of
+/// the same sources without the feature; no XML generator in the binary, and only the 44
+/// FMI functions exported.
+#[cfg(feature = "baked-guid")]
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __guid_and_description {
+    () => {
+        /// The GUID fmi2Instantiate checks, fixed at build time.
+        pub fn guid() -> &'static str {
+            env!(
+                concat!("SMAFMU_GUID_", env!("CARGO_CRATE_NAME")),
+                "the baked-guid feature takes the GUID from SMAFMU_GUID_<crate name> (smafmu build sets it)"
+            )
+        }
+    };
+}
+
 #[macro_export]
 macro_rules! export_fmu {
     ($model:ty) => {
@@ -36,29 +85,17 @@ macro_rules! export_fmu {
             use $crate::types::*;
             type M = $model;
 
-            static DESCRIPTION: std::sync::OnceLock<$crate::export::Description> =
-                std::sync::OnceLock::new();
             static REGISTRY: $crate::registry::Registry = $crate::registry::Registry::new();
 
-            /// This binary's modelDescription.xml and GUID, generated once from the table.
-            pub fn description() -> &'static $crate::export::Description {
-                DESCRIPTION.get_or_init($crate::export::Description::of::<M>)
-            }
+            $crate::__guid_and_description!();
 
             impl $crate::abi::Exported for M {
                 fn registry() -> &'static $crate::registry::Registry {
                     &REGISTRY
                 }
                 fn guid() -> &'static str {
-                    &description().guid
+                    guid()
                 }
-            }
-
-            /// Not an FMI function: the modelDescription.xml this binary was built from,
-            /// so packaging writes exactly what the binary checks its GUID against.
-            #[no_mangle]
-            pub extern "C" fn smafmu_model_description() -> *const c_char {
-                std::panic::catch_unwind(|| description().xml.as_ptr()).unwrap_or(std::ptr::null())
             }
 
             #[no_mangle]

@@ -2,6 +2,8 @@
 //! in plain Rust. Every quantity here is in degrees (deg, deg/s, deg/s², deg/s³):
 //! the fractional powers make the law unit-dependent (§2.1).
 
+use sma_physics::math;
+
 /// Controller kind (Integer parameter `kind`).
 pub const KIND_ANFTSMC: i32 = 0;
 pub const KIND_ESMC: i32 = 1;
@@ -204,7 +206,7 @@ pub fn spow(x: f64, a: f64) -> f64 {
     if x == 0.0 {
         0.0
     } else {
-        x.abs().powf(a) * sgn(x)
+        math::powf(x.abs(), a) * sgn(x)
     }
 }
 
@@ -214,14 +216,14 @@ pub fn spow(x: f64, a: f64) -> f64 {
 pub fn sat(s: f64, psi: f64, s_delta: f64, reading: i32) -> f64 {
     let a = s.abs();
     let mag = if reading == SAT_EXPONENT {
-        (a * (a + psi).ln()).min(30.0).exp()
+        math::exp((a * math::ln(a + psi)).min(30.0))
     } else {
         (a + psi) * a
     };
     if a > s_delta {
         mag * sgn(s)
     } else {
-        mag * (s / s_delta).tanh() / 1f64.tanh()
+        mag * math::tanh(s / s_delta) / math::tanh(1.0)
     }
 }
 
@@ -344,7 +346,7 @@ impl Controller {
     pub fn observer_gain(&self, e1: f64) -> f64 {
         if self.vgeso() {
             let q = e1 / self.g.eps_a;
-            (self.g.omega / (1.0 + q * q)).exp()
+            math::exp(self.g.omega / (1.0 + q * q))
         } else {
             1.0
         }
@@ -437,10 +439,10 @@ impl Controller {
             + g.k1 * spow(e_theta, g.beta1)
             + g.k2 * spow(e_omega, g.beta2)
             + g.k3 * spow(e_a, g.beta3);
-        let a = (1.0 + k.k1b1 * e_theta.abs().powf(k.b1m1)) * e_omega
-            + k.k2b2 * e_omega.abs().powf(k.b2m1) * e_a;
+        let a = (1.0 + k.k1b1 * math::powf(e_theta.abs(), k.b1m1)) * e_omega
+            + k.k2b2 * math::powf(e_omega.abs(), k.b2m1) * e_a;
         let inv = k.inv_g;
-        let u_eq = inv * (-e_a.abs().max(g.ea_min).powf(k.one_m_b3) / k.k3b3 * a + td3);
+        let u_eq = inv * (-math::powf(e_a.abs().max(g.ea_min), k.one_m_b3) / k.k3b3 * a + td3);
         let u_sw = if g.kind == KIND_ANFTSMC {
             -inv * (g.l1 * spow(s, g.c1)
                 + g.l2 * s

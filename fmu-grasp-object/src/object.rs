@@ -92,7 +92,7 @@ impl Contact {
         s.touches[i].then(|| {
             let rho = s.radius * self.radius_scale;
             let d = s.distance[i] * self.distance_scale;
-            (s.angle[i] + self.angle_offset) + (rho / d).asin()
+            (s.angle[i] + self.angle_offset) + sma_physics::math::asin(rho / d)
         })
     }
 

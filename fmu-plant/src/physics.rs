@@ -143,7 +143,7 @@ impl Params {
     #[inline(always)]
     pub fn load_torque(&self, theta: f64, m_l: f64) -> f64 {
         // one sincos call: the trigonometry dominates the cost of a right-hand side
-        let (s, c) = theta.sin_cos();
+        let (s, c) = sma_physics::math::sin_cos(theta);
         ((self.f_l0 + self.k_s * self.r_l * s) * self.r_l + m_l * self.g * self.l_m) * c
     }
 }

@@ -7,4 +7,5 @@ pub use model_description::units::ZERO_CELSIUS;
 /// every system of the project. The plant's substeps are defined per TS.
 pub const TS: f64 = 0.005;
 
+pub mod math;
 pub mod wire;

@@ -10,7 +10,7 @@
 
 use std::f64::consts::PI;
 
-use crate::ZERO_CELSIUS;
+use crate::{math, ZERO_CELSIUS};
 
 /// The wire's parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -351,7 +351,7 @@ impl Wire {
         if ev.mode == Mode::Heating {
             let xa = dv.a_a * (temp - p.a_s - ev.sigma / p.ca);
             if xa > 0.0 && xa < PI {
-                let ga = (mem.r_ma / 2.0) * dv.a_a * xa.sin();
+                let ga = (mem.r_ma / 2.0) * dv.a_a * math::sin(xa);
                 if ev.taut {
                     -ga * xi_a / (1.0 + ga * abs_omega / p.ca)
                 } else {
@@ -363,7 +363,7 @@ impl Wire {
         } else if ev.mode == Mode::Cooling {
             let xm = dv.a_m * (temp - p.mf - ev.sigma / p.cm);
             if xm > 0.0 && xm < PI {
-                let gm = ((1.0 - mem.r_am) / 2.0) * dv.a_m * xm.sin();
+                let gm = ((1.0 - mem.r_am) / 2.0) * dv.a_m * math::sin(xm);
                 if ev.taut {
                     -gm * xi_m / (1.0 + gm * abs_omega / p.cm)
                 } else {
@@ -382,7 +382,7 @@ impl Wire {
     pub fn heating_memory(&self, temp: f64, sigma: f64, r: f64) -> f64 {
         let xa = self.d.a_a * (temp - self.p.a_s - sigma / self.p.ca);
         if xa > 0.0 && xa < PI {
-            let den = 1.0 + xa.cos();
+            let den = 1.0 + math::cos(xa);
             if den < 1e-12 {
                 r
             } else {
@@ -398,7 +398,7 @@ impl Wire {
     pub fn cooling_memory(&self, temp: f64, sigma: f64, r: f64) -> f64 {
         let xm = self.d.a_m * (temp - self.p.mf - sigma / self.p.cm);
         if xm > 0.0 && xm < PI {
-            (2.0 * r - 1.0 - xm.cos()) / (1.0 - xm.cos())
+            (2.0 * r - 1.0 - math::cos(xm)) / (1.0 - math::cos(xm))
         } else {
             r
         }

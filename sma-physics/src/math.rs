@@ -1,0 +1,52 @@
+//! The transcendental functions of every FMU, from the pure-Rust `libm` crate (musl's libm
+//! in Rust) instead of the platform's C library. glibc, mingw-w64 (x87 code) and macOS
+//! round sin, cos, pow, log, tanh differently in the last bit for a few per cent of the
+//! inputs, and a closed loop carries such a bit on: the same FMU gave results that differed
+//! by up to 1.5e-5 Pa (wire stress) between its linux64 and win64 binaries. With these, every
+//! platform's binary computes the same bits (tests/test_wine.py compares them). IEEE
+//! operations (+, -, *, /, sqrt, abs, min, max) are exact everywhere and stay as they are.
+//! The masters' own stimuli (cosim's sinusoid reference) keep the platform's libm, as the
+//! FMPy master they are checked against bit for bit does.
+
+#[inline(always)]
+pub fn sin(x: f64) -> f64 {
+    libm::sin(x)
+}
+
+#[inline(always)]
+pub fn cos(x: f64) -> f64 {
+    libm::cos(x)
+}
+
+/// (sin x, cos x) in one argument reduction.
+#[inline(always)]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    libm::sincos(x)
+}
+
+#[inline(always)]
+pub fn asin(x: f64) -> f64 {
+    libm::asin(x)
+}
+
+#[inline(always)]
+pub fn tanh(x: f64) -> f64 {
+    libm::tanh(x)
+}
+
+#[inline(always)]
+pub fn exp(x: f64) -> f64 {
+    libm::exp(x)
+}
+
+/// The natural logarithm.
+#[inline(always)]
+pub fn ln(x: f64) -> f64 {
+    libm::log(x)
+}
+
+/// x^y for real y.
+#[inline(always)]
+pub fn powf(x: f64, y: f64) -> f64 {
+    libm::pow(x, y)
+}

@@ -1,12 +1,19 @@
 #!/usr/bin/env bash
 # The main job from a fresh clone: build and package the FMUs and SSP systems into dist/,
 # then co-simulate the paper's experiments through them and write results/ (CSVs, PNG
-# plots, REPORT.md). Needs the Rust toolchain and Python 3.11 (a venv is made in .venv for
-# the PythonFMU hand of SmaWireHand.ssp and for the parameter studies).
+# plots, REPORT.md). Every .fmu carries linux64 (glibc 2.17), win64 and darwin64 binaries;
+# the tools for those come from packaging/setup-cross.sh (Debian packages, rustup targets,
+# the ziglang wheel, cargo-zigbuild). `--host-only`: only this machine's platform, no
+# set-up. Needs the Rust toolchain and Python 3.11 (.venv holds FMPy, PythonFMU for the
+# foreign hand model of SmaWireHand.ssp, and what the parameter studies use).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source tests/venv.sh
+case " $* " in
+  *" --host-only "*) ;;
+  *) bash packaging/setup-cross.sh ;;
+esac
 echo "==> HandMechanics.fmu (PythonFMU hand model for SmaWireHand.ssp)"
 "$PYTHON" tests/foreign/build_mechanics.py target/foreign
 echo "==> building, packaging and running the experiments"
-cargo run --release -p packaging -- all --extra-fmu target/foreign/HandMechanics.fmu
+cargo run --release -p packaging -- all --extra-fmu target/foreign/HandMechanics.fmu "$@"

@@ -9,9 +9,11 @@ echo "==> cargo fmt --check"
 cargo fmt --all --check
 echo "==> cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --release -q -- -D warnings
+echo "==> cross-build tools (packaging/setup-cross.sh)"
+bash packaging/setup-cross.sh
 echo "==> HandMechanics.fmu (PythonFMU: the other exporter's hand for SmaWireHand.ssp)"
 "$PYTHON" tests/foreign/build_mechanics.py target/foreign
-echo "==> packaging (dist/*.fmu, dist/*.ssp)"
+echo "==> packaging (dist/*.fmu with linux64 (glibc 2.17), win64 and darwin64 binaries; dist/*.ssp)"
 cargo run --release -p packaging -- build --extra-fmu target/foreign/HandMechanics.fmu
 echo "==> cargo test (fuzzing: ${SMAFMU_FUZZ_SECONDS:-60} s per FMU)"
 cargo test --workspace --release -q

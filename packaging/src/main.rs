@@ -30,6 +30,10 @@ enum Cmd {
         /// e.g. the HandMechanics placeholder of SmaWireHand.ssp.
         #[arg(long = "extra-fmu", value_name = "FMU")]
         extra_fmu: Vec<PathBuf>,
+        /// Only this machine's platform (quick); by default linux64, win64 and darwin64,
+        /// with the tools of packaging/setup-cross.sh.
+        #[arg(long)]
+        host_only: bool,
     },
     /// Co-simulate a system file (.ssp) with the general master and write a CSV.
     Simulate {
@@ -81,6 +85,9 @@ enum Cmd {
         /// As for build.
         #[arg(long = "extra-fmu", value_name = "FMU")]
         extra_fmu: Vec<PathBuf>,
+        /// Build only this machine's platform (quick).
+        #[arg(long)]
+        host_only: bool,
     },
     /// The nominal linear model of a recording (CSV with time in s, current in A, angle
     /// in deg) by state-variable-filter least squares: nominal_model.json and a plot.
@@ -141,6 +148,14 @@ fn parse_set(s: &str) -> Result<StartValue, String> {
     let (x, unit) = experiment::split_unit(&experiment::Quantity::Text(lit.to_owned()))
         .map_err(|e| format!("--set {s}: {e}"))?;
     Ok(StartValue::new(k, Literal::Real(x), unit.as_deref()))
+}
+
+fn platforms(host_only: bool) -> package::Platforms {
+    if host_only {
+        package::Platforms::Host
+    } else {
+        package::Platforms::All
+    }
 }
 
 fn root_rel(p: &Path) -> PathBuf {
@@ -233,9 +248,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let root = package::workspace_root();
     let result = match cli.cmd {
-        Cmd::Build { out, extra_fmu } => {
-            package::build_all(&root_rel(&out), &extra_fmu).map(|_| ())
-        }
+        Cmd::Build {
+            out,
+            extra_fmu,
+            host_only,
+        } => package::build_all(&root_rel(&out), platforms(host_only), &extra_fmu).map(|_| ()),
         Cmd::Simulate {
             system,
             stop,
@@ -307,9 +324,10 @@ fn main() -> ExitCode {
             dist,
             out,
             extra_fmu,
+            host_only,
         } => (|| {
             println!("==> building the FMUs and systems into {}", dist.display());
-            package::build_all(&root_rel(&dist), &extra_fmu)?;
+            package::build_all(&root_rel(&dist), platforms(host_only), &extra_fmu)?;
             for set in ["finger", "hand"] {
                 println!("==> experiments: {set}");
                 run_set(

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Every test of the project, from a fresh clone: formatting and lints, packaging of both
 # FMUs and the SSP, the Rust unit/property/fuzz/concurrency tests, then the FMPy, libcosim
-# and conformance tests on the packaged files, and the conformance table.
+# and conformance tests on the packaged files, the static checks of every platform's
+# binaries and the win64 runs under Wine, and the conformance table.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source tests/venv.sh
@@ -9,8 +10,8 @@ echo "==> cargo fmt --check"
 cargo fmt --all --check
 echo "==> cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --release -q -- -D warnings
-echo "==> cross-build tools (packaging/setup-cross.sh)"
-bash packaging/setup-cross.sh
+echo "==> cross-build tools and Wine (packaging/setup-cross.sh --wine)"
+bash packaging/setup-cross.sh --wine
 echo "==> HandMechanics.fmu (PythonFMU: the other exporter's hand for SmaWireHand.ssp)"
 "$PYTHON" tests/foreign/build_mechanics.py target/foreign
 echo "==> packaging (dist/*.fmu with linux64 (glibc 2.17), win64 and darwin64 binaries; dist/*.ssp)"

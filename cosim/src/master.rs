@@ -271,16 +271,55 @@ pub fn simulate(system: &System, spec: &RunSpec) -> Result<Results, String> {
 /// A system with its FMUs loaded and instantiated once, for many runs (each run after
 /// the first resets every instance with fmi2Reset): what a sweep's worker keeps.
 pub struct Simulation<'s> {
-    system: &'s System,
-    // drop order: the instances, then their libraries, then the unpacked files
+    // drop order: the instances, then their libraries, then the unpacked files, then
+    // the system (and its unpacked archive)
     comps: Vec<Comp>,
     _fmus: HashMap<PathBuf, (Rc<Fmu>, Vars)>,
     _work: TempDir,
     runs: usize,
+    system: SysRef<'s>,
+}
+
+/// The system a simulation runs: borrowed, or owned by it (`Simulation::owned`).
+enum SysRef<'s> {
+    Borrowed(&'s System),
+    Owned(Box<System>),
+}
+
+impl SysRef<'_> {
+    fn get(&self) -> &System {
+        match self {
+            SysRef::Borrowed(s) => s,
+            SysRef::Owned(s) => s,
+        }
+    }
+}
+
+impl Simulation<'static> {
+    /// As `new`, the simulation keeping the system: nothing borrowed, so it can live in
+    /// a long-lived object (the Python package's `System`).
+    pub fn owned(system: System, work: Option<&std::path::Path>) -> Result<Self, String> {
+        Self::build(SysRef::Owned(Box::new(system)), work)
+    }
 }
 
 impl<'s> Simulation<'s> {
     pub fn new(system: &'s System, work: Option<&std::path::Path>) -> Result<Self, String> {
+        Self::build(SysRef::Borrowed(system), work)
+    }
+
+    /// The system this simulation runs.
+    pub fn system(&self) -> &System {
+        self.system.get()
+    }
+
+    /// How many runs were started on these instances.
+    pub fn runs(&self) -> usize {
+        self.runs
+    }
+
+    fn build(sysref: SysRef<'s>, work: Option<&std::path::Path>) -> Result<Self, String> {
+        let system = sysref.get();
         let work = TempDir::new_in(work, "fmus")?;
         // one loaded library per FMU file
         let mut fmus: HashMap<PathBuf, (Rc<Fmu>, Vars)> = HashMap::new();
@@ -322,17 +361,17 @@ impl<'s> Simulation<'s> {
             comps.push(new_comp(Slave::new(&fmu, &c.name)?, vars));
         }
         Ok(Simulation {
-            system,
             comps,
             _fmus: fmus,
             _work: work,
             runs: 0,
+            system: sysref,
         })
     }
 
     /// One run of `spec`.
     pub fn run(&mut self, spec: &RunSpec) -> Result<Results, String> {
-        let system = self.system;
+        let system = self.system.get();
         if self.runs > 0 {
             for c in self.comps.iter_mut() {
                 c.slave.reset()?;

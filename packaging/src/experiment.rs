@@ -330,6 +330,16 @@ pub const CONTROLLER_KINDS: [&str; 2] = ["ANFTSMC", "ESMC"];
 impl Experiment {
     /// Read and check `path`; `dist` is where system names are looked up.
     pub fn load(path: &Path, dist: &Path) -> Result<Experiment, String> {
+        Self::load_with_system(path, dist, None)
+    }
+
+    /// As `load`, with the system file given instead of the one the file names (a sweep's
+    /// worker that holds its own copy of the files).
+    pub fn load_with_system(
+        path: &Path,
+        dist: &Path,
+        system: Option<&Path>,
+    ) -> Result<Experiment, String> {
         let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
         let f: File = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
         let at = |field: &str, needle: &str, e: String| {
@@ -345,7 +355,9 @@ impl Experiment {
                 .unwrap_or("experiment")
                 .to_owned()
         });
-        let system = if f.system.contains('/') {
+        let system = if let Some(p) = system {
+            p.to_path_buf()
+        } else if f.system.contains('/') {
             path.parent().unwrap_or(Path::new(".")).join(&f.system)
         } else {
             dist.join(&f.system)

@@ -136,19 +136,62 @@ fn record_list(sys: &System, named: &[String]) -> Result<Vec<String>, String> {
     Ok(record)
 }
 
+/// The metric rows of `exp` computed from one of its runs' recording.
+pub fn metric_rows(exp: &Experiment, results: &Results) -> Result<Vec<Row>, String> {
+    let mut rows = Vec::new();
+    for m in &exp.metrics {
+        rows.extend(
+            m.evaluate(results)
+                .map_err(|e| format!("{}: {e}", exp.path.display()))?,
+        );
+    }
+    Ok(rows)
+}
+
+/// The start values of run `run` (an index into `exp.runs`): the file's `[start]`, then the
+/// run's own (a variant's values, or `kind` of every controller component).
+fn run_start(sys: &System, exp: &Experiment, run: usize) -> Result<Vec<StartValue>, String> {
+    let (_, start, kind) = exp
+        .runs
+        .get(run)
+        .ok_or_else(|| format!("{}: no run {run}", exp.path.display()))?;
+    let mut start = start.clone();
+    if let Some(k) = kind {
+        for c in sys.components_of(crate::systems::CONTROLLER)? {
+            start.push(StartValue::new(
+                &format!("{c}.kind"),
+                Literal::Integer(*k),
+                None,
+            ));
+        }
+    }
+    Ok(start)
+}
+
+/// The start values of every run of `exp` on `sys` (see `trial_spec`).
+pub fn run_starts(sys: &System, exp: &Experiment) -> Result<Vec<Vec<StartValue>>, String> {
+    (0..exp.runs.len())
+        .map(|i| run_start(sys, exp, i))
+        .collect()
+}
+
+/// A run of `exp` (`run_start`: its entry of `run_starts`) with `extra` start values
+/// applied after all of the file's (what a sweep varies), recording only what its
+/// metrics, stimuli and plots name: the run a parameter study repeats. The same start
+/// values, stimuli and steps as `smafmu run`, so its metric rows are the same.
+pub fn trial_spec(exp: &Experiment, run_start: &[StartValue], extra: &[StartValue]) -> RunSpec {
+    let mut start = run_start.to_vec();
+    start.extend_from_slice(extra);
+    spec_of(exp, &start)
+}
+
 fn run_one(sys: &System, exp: &Experiment, label: &str, mut spec: RunSpec) -> Result<Run, String> {
     let t0 = Instant::now();
     spec.record = record_list(sys, &spec.record)?;
     spec.work = Some(sys.root.parent().unwrap_or(&sys.root).to_path_buf());
     let results =
         simulate(sys, &spec).map_err(|e| format!("{} ({label}): {e}", exp.path.display()))?;
-    let mut rows = Vec::new();
-    for m in &exp.metrics {
-        rows.extend(
-            m.evaluate(&results)
-                .map_err(|e| format!("{}: {e}", exp.path.display()))?,
-        );
-    }
+    let rows = metric_rows(exp, &results)?;
     let label = match (label.is_empty(), ran_kind(&results)) {
         (true, Some(k)) => k,
         (true, None) => "run".into(),
@@ -362,18 +405,8 @@ fn run_with(
                 extra.push_str(&text);
             }
         } else {
-            for (label, start, kind) in &exp.runs {
-                let mut start = start.clone();
-                if let Some(k) = kind {
-                    for c in sys.components_of(crate::systems::CONTROLLER)? {
-                        start.push(StartValue::new(
-                            &format!("{c}.kind"),
-                            Literal::Integer(*k),
-                            None,
-                        ));
-                    }
-                }
-                let spec = spec_of(&exp, &start);
+            for (i, (label, _, _)) in exp.runs.iter().enumerate() {
+                let spec = spec_of(&exp, &run_start(&sys, &exp, i)?);
                 runs.push(run_one(&sys, &exp, label, spec)?);
                 bar.inc(1);
             }

@@ -1,0 +1,753 @@
+"""Parameter studies on Dask: ``python -m smafmu.sweep SPEC.toml``.
+
+A spec file (see :mod:`smafmu.spec` and docs/parameter-studies.md) names experiment files,
+the variables to vary, the metrics, the trial count and the seed. Each trial draws its
+values from its own generator keyed by (seed, trial) and runs every controller of every
+experiment file on them through the Rust master; its rows hold its draws, its metrics
+(computed in Rust by the experiment files' definitions) and its status.
+
+Trials run in chunks of consecutive trials, one Dask task each, on a LocalCluster (one
+worker process per core, one thread each) or on an existing scheduler (``--scheduler``).
+Each worker loads every system once and resets it between runs. Each finished chunk is
+written to ``chunks/`` and recorded in ``manifest.json`` before the next is taken, so an
+interrupted sweep resumes from the chunks already written; a killed worker costs a retry
+of its task; a trial whose draw an FMU refuses is a row with status "failed" and the
+FMU's message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import hashlib
+import json
+import math
+import os
+import shutil
+import socket
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+from . import _native
+from .spec import FORMAT, MetricCol, Spec, SpecError, load
+
+__all__ = [
+    "Plan",
+    "SweepError",
+    "Outcome",
+    "load",
+    "plan",
+    "run",
+    "rerun",
+    "read_table",
+    "main",
+]
+
+
+class SweepError(RuntimeError):
+    """A sweep that could not run or did not finish (the chunks written are kept)."""
+
+
+# ---------------------------------------------------------------------------------------
+# The files a trial needs, shipped with the tasks
+
+
+def _bundle(spec: Spec, dist: Path) -> dict[str, Any]:
+    """The experiment files and the system files they run, as bytes: what every worker
+    needs, sent with the tasks, so a worker on another machine needs no shared folder."""
+    exps = []
+    systems: dict[str, bytes] = {}
+    for p in spec.experiments:
+        e = _native.Experiment(p, dist=dist)
+        sys_path = Path(e.system)
+        data = sys_path.read_bytes()
+        digest = hashlib.sha256(data).hexdigest()[:16]
+        sname = f"{digest}-{sys_path.name}"
+        systems[sname] = data
+        exps.append({"name": p.name, "text": p.read_bytes(), "system": sname})
+    files = {f"experiment {i} {e['name']}": e["text"] for i, e in enumerate(exps)}
+    files.update({f"system {k}": v for k, v in systems.items()})
+    key = spec.key(files)
+    return {"key": key, "experiments": exps, "systems": systems}
+
+
+def _materialize(bundle: dict[str, Any]) -> Path:
+    """Write a bundle's files below the temporary folder (once per machine and bundle)."""
+    root = Path(tempfile.gettempdir()) / f"smafmu-sweep-{bundle['key'][:16]}"
+    for name, data in bundle["systems"].items():
+        _write_once(root / "systems" / name, data)
+    for i, e in enumerate(bundle["experiments"]):
+        _write_once(root / f"exp{i}" / e["name"], e["text"])
+    return root
+
+
+def _write_once(path: Path, data: bytes) -> None:
+    if path.is_file() and path.read_bytes() == data:
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
+
+
+#: Per process: the loaded experiments of the bundles seen (a worker loads each once).
+_LOADED: dict[str, list[_native.Experiment]] = {}
+
+
+def _experiments(bundle: dict[str, Any]) -> list[_native.Experiment]:
+    key = bundle["key"]
+    if key not in _LOADED:
+        root = _materialize(bundle)
+        _LOADED.clear()  # one study at a time per process: free the previous one's FMUs
+        _LOADED[key] = [
+            _native.Experiment(
+                root / f"exp{i}" / e["name"],
+                dist=root / "systems",
+                system=root / "systems" / e["system"],
+            )
+            for i, e in enumerate(bundle["experiments"])
+        ]
+    return _LOADED[key]
+
+
+# ---------------------------------------------------------------------------------------
+# What a trial computes
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A spec resolved against its experiment files: the controllers, and for every
+    metric column the experiment and row it is read from. Sent to every task."""
+
+    spec: Spec
+    key: str
+    controllers: tuple[str, ...]
+    exp_ids: tuple[str, ...]
+    #: (column, experiment index, row name, better)
+    metrics: tuple[tuple[str, int, str, str], ...]
+    #: column -> "int64", "float64", "bool" or "string"
+    draw_types: tuple[tuple[str, str], ...]
+
+    @property
+    def columns(self) -> list[str]:
+        return (
+            ["trial", "controller"]
+            + [c for c, _ in self.draw_types]
+            + [m[0] for m in self.metrics]
+            + ["status", "message"]
+        )
+
+    def chunks(self) -> list[tuple[int, int]]:
+        n, c = self.spec.trials, self.spec.chunk
+        return [(a, min(a + c, n)) for a in range(0, n, c)]
+
+
+def _draw_type(values: Iterable[Any], kind: str) -> str:
+    if kind in ("uniform", "normal"):
+        return "float64"
+    vals = list(values)
+    if all(isinstance(v, bool) for v in vals):
+        return "bool"
+    if all(isinstance(v, int) and not isinstance(v, bool) for v in vals):
+        return "int64"
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals):
+        return "float64"
+    return "string"
+
+
+def plan(spec: Spec, dist: str | Path | None = None) -> tuple[Plan, dict[str, Any]]:
+    """Resolve a spec: load its experiment files, run each once with its own values to
+    learn its metric rows, and map the spec's metric columns onto them."""
+    dist = Path(dist) if dist else (spec.dist or Path("dist"))
+    try:
+        bundle = _bundle(spec, dist)
+    except _native.SimulationError as e:
+        raise SpecError(f"{spec.path}: {e}") from e
+    exps = _experiments(bundle)
+    controllers = spec.controllers or tuple(exps[0].runs)
+    for e in exps:
+        missing = [c for c in controllers if c not in e.runs]
+        if missing:
+            raise SpecError(
+                f"{spec.path}: {e.id} has no run {', '.join(missing)} (runs: {', '.join(e.runs)})"
+            )
+    names: list[list[str]] = []
+    for e in exps:
+        try:
+            rows = e.run(controllers[0])
+        except _native.SimulationError as err:
+            raise SpecError(
+                f"{spec.path}: {e.id} does not run with its own values: {err}"
+            ) from err
+        names.append([r["name"] for r in rows])
+    ids = tuple(e.id for e in exps)
+    metrics: list[tuple[str, int, str, str]] = []
+    wanted: Sequence[MetricCol]
+    if spec.metrics is None:
+        wanted = [
+            MetricCol(n if len(exps) == 1 else f"{ids[i]}: {n}", n, ids[i])
+            for i in range(len(exps))
+            for n in names[i]
+        ]
+    else:
+        wanted = spec.metrics
+    for m in wanted:
+        where = [
+            i
+            for i in range(len(exps))
+            if (m.experiment is None or m.experiment == ids[i]) and m.name in names[i]
+        ]
+        if m.experiment is not None and m.experiment not in ids:
+            raise SpecError(f"{spec.path}: metric \"{m.column}\": no experiment \"{m.experiment}\" (have {', '.join(ids)})")
+        if not where:
+            have = "; ".join(f"{ids[i]}: {', '.join(repr(n) for n in names[i])}" for i in range(len(exps)))
+            raise SpecError(
+                f"{spec.path}: metric \"{m.column}\": no metric row \"{m.name}\" (rows: {have})"
+            )
+        if len(where) > 1:
+            raise SpecError(
+                f"{spec.path}: metric \"{m.column}\": \"{m.name}\" is a row of several experiments: name one with experiment = ..."
+            )
+        metrics.append((m.column, where[0], m.name, m.better))
+    draw_types = tuple((v.name, _draw_type(v.params, v.kind)) for v in spec.vary)
+    p = Plan(spec, bundle["key"], tuple(controllers), ids, tuple(metrics), draw_types)
+    return p, bundle
+
+
+def trial_rows(p: Plan, exps: list[_native.Experiment], trial: int) -> list[dict[str, Any]]:
+    """The rows of one trial, one per controller: a pure function of (plan, trial)."""
+    draws = p.spec.draws(trial)
+    starts = p.spec.start_values(trial)
+    rows = []
+    for c in p.controllers:
+        row: dict[str, Any] = {"trial": trial, "controller": c, **draws}
+        for col, _, _, _ in p.metrics:
+            row[col] = math.nan
+        messages = []
+        for i, e in enumerate(exps):
+            try:
+                got = e.run(c, start_values=starts)
+            except _native.SimulationError as err:
+                msg = str(err)
+                # the worker's copy of the file is no business of the table
+                for prefix in (f"{e.path} ({c}): ", f"{e.path}: "):
+                    if msg.startswith(prefix):
+                        msg = msg[len(prefix):]
+                messages.append(f"{p.exp_ids[i]}: {msg}")
+                continue
+            values = {r["name"]: r["value"] for r in got}
+            for col, ei, name, _ in p.metrics:
+                if ei == i:
+                    v = values.get(name)
+                    row[col] = math.nan if v is None else float(v)
+        row["status"] = "failed" if messages else "ok"
+        row["message"] = "; ".join(messages)
+        rows.append(row)
+    return rows
+
+
+def run_chunk(p: Plan, bundle: dict[str, Any], a: int, b: int) -> dict[str, Any]:
+    """One task: trials a..b-1 (on a worker, or in this process)."""
+    t0 = time.perf_counter()
+    exps = _experiments(bundle)
+    rows = [r for t in range(a, b) for r in trial_rows(p, exps, t)]
+    return {
+        "a": a,
+        "b": b,
+        "rows": rows,
+        "wall_s": time.perf_counter() - t0,
+        "worker": f"{socket.gethostname()}:{os.getpid()}",
+    }
+
+
+# ---------------------------------------------------------------------------------------
+# Chunks and the manifest
+
+
+def _chunk_name(a: int, b: int) -> str:
+    return f"{a:08d}-{b:08d}"
+
+
+def _arrow_table(p: Plan, rows: list[dict[str, Any]]):
+    import pyarrow as pa
+
+    types = {
+        "trial": pa.int64(),
+        "controller": pa.string(),
+        "status": pa.string(),
+        "message": pa.string(),
+    }
+    for c, t in p.draw_types:
+        types[c] = {"int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_()}.get(
+            t, pa.string()
+        )
+    for m in p.metrics:
+        types[m[0]] = pa.float64()
+    cols = {}
+    for c in p.columns:
+        vals = [r[c] for r in rows]
+        if types[c] == pa.string():
+            vals = [str(v) for v in vals]
+        cols[c] = pa.array(vals, type=types[c])
+    return pa.table(cols)
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _table_bytes(table) -> bytes:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink)
+    return sink.getvalue().to_pybytes()
+
+
+class Manifest:
+    """manifest.json: the spec's key, every chunk written (file, rows, sha256, who computed
+    it) and a log of every chunk write, so that a resumed sweep can prove it recomputed
+    nothing."""
+
+    def __init__(self, out: Path, p: Plan, fresh: bool):
+        self.out = out
+        self.path = out / "manifest.json"
+        self.chunks_dir = out / "chunks"
+        if fresh and self.path.exists():
+            self.path.unlink()
+            shutil.rmtree(self.chunks_dir, ignore_errors=True)
+        if self.path.exists():
+            d = json.loads(self.path.read_text())
+            if d.get("key") != p.key or d.get("format") != FORMAT:
+                raise SweepError(
+                    f"{out} holds chunks of another spec, seed or set of files (manifest key "
+                    f"{str(d.get('key'))[:12]}, this spec {p.key[:12]}): pass --fresh to discard them, "
+                    "or choose another --out"
+                )
+            if d.get("chunk") != p.spec.chunk:
+                raise SweepError(f"{out}: its chunks hold {d.get('chunk')} trials, the spec {p.spec.chunk}")
+        else:
+            d = {
+                "format": FORMAT,
+                "spec": str(p.spec.path),
+                "name": p.spec.name,
+                "key": p.key,
+                "seed": p.spec.seed,
+                "chunk": p.spec.chunk,
+                "columns": p.columns,
+                "chunks": {},
+                "log": [],
+                "sessions": [],
+            }
+        self.d = d
+        self.chunks_dir.mkdir(parents=True, exist_ok=True)
+
+    def done(self, a: int, b: int) -> bool:
+        c = self.d["chunks"].get(_chunk_name(a, b))
+        if not c:
+            return False
+        f = self.out / c["file"]
+        return f.is_file() and hashlib.sha256(f.read_bytes()).hexdigest() == c["sha256"]
+
+    def start_session(self, mode: str, trials: int, todo: int, reused: int) -> int:
+        n = len(self.d["sessions"]) + 1
+        self.d["trials"] = trials
+        self.d["sessions"].append(
+            {
+                "session": n,
+                "started": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                "mode": mode,
+                "trials": trials,
+                "chunks_to_compute": todo,
+                "chunks_reused": reused,
+            }
+        )
+        self.save()
+        return n
+
+    def end_session(self, **info: Any) -> None:
+        self.d["sessions"][-1].update(info)
+        self.save()
+
+    def write_chunk(self, p: Plan, res: dict[str, Any], session: int) -> None:
+        a, b = res["a"], res["b"]
+        name = _chunk_name(a, b)
+        data = _table_bytes(_arrow_table(p, res["rows"]))
+        rel = f"chunks/{name}.parquet"
+        _write_atomic(self.out / rel, data)
+        self.d["chunks"][name] = {
+            "trials": [a, b],
+            "file": rel,
+            "rows": len(res["rows"]),
+            "failed": sum(r["status"] != "ok" for r in res["rows"]),
+            "sha256": hashlib.sha256(data).hexdigest(),
+        }
+        self.d["log"].append(
+            {
+                "chunk": name,
+                "session": session,
+                "worker": res.get("worker"),
+                "wall_s": round(res.get("wall_s", 0.0), 4),
+            }
+        )
+        self.save()
+
+    def save(self) -> None:
+        _write_atomic(self.path, (json.dumps(self.d, indent=1) + "\n").encode())
+
+
+def read_table(out: str | Path, p: Plan | None = None, trials: int | None = None):
+    """The table of a sweep's output folder: its chunks (those of trials < `trials`),
+    rows sorted by trial and controller."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    out = Path(out)
+    d = json.loads((out / "manifest.json").read_text())
+    n = trials if trials is not None else d.get("trials")
+    parts = []
+    for name, c in sorted(d["chunks"].items(), key=lambda kv: kv[1]["trials"][0]):
+        a, b = c["trials"]
+        if n is not None and b > n:
+            continue
+        parts.append(pq.read_table(out / c["file"]))
+    if not parts:
+        raise SweepError(f"{out}: no chunks")
+    t = pa.concat_tables(parts)
+    order = {c: i for i, c in enumerate(p.controllers)} if p else {}
+    ctrl = t.column("controller").to_pylist()
+    rank = np.array([order.get(c, len(order)) for c in ctrl])
+    idx = np.lexsort((rank, t.column("trial").to_numpy()))
+    return t.take(pa.array(idx))
+
+
+# ---------------------------------------------------------------------------------------
+# Running a sweep
+
+
+@dataclass
+class Outcome:
+    out: Path
+    plan: Plan
+    table: Any  # pyarrow.Table
+    computed: int
+    reused: int
+    wall_s: float
+    workers: int
+    mode: str
+
+
+def _local_cluster(workers: int):
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
+    return Client(cluster), cluster
+
+
+def run(
+    spec: Spec | str | Path,
+    *,
+    out: str | Path | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client: Any = None,
+    dist: str | Path | None = None,
+    trials: int | None = None,
+    fresh: bool = False,
+    progress: bool = True,
+    report: bool = True,
+    on_chunk: Callable[[dict[str, Any]], None] | None = None,
+) -> Outcome:
+    """Run (or resume) a sweep. `workers` = 0 runs every chunk in this process, without
+    Dask; otherwise on `client`, on the scheduler at `scheduler`, or on a LocalCluster of
+    `workers` processes (default: one per core). Writes chunks, the manifest, the tables,
+    the summary, the plots and REPORT.md into `out` (default results/<spec name>)."""
+    if not isinstance(spec, Spec):
+        spec = load(spec, dist)
+    if trials is not None:
+        spec = spec.with_trials(trials)
+    out = Path(out) if out else Path("results") / spec.name
+    out.mkdir(parents=True, exist_ok=True)
+    p, bundle = plan(spec, dist)
+    man = Manifest(out, p, fresh)
+    chunks = p.chunks()
+    todo = [c for c in chunks if not man.done(*c)]
+    reused = len(chunks) - len(todo)
+    own = None
+    if workers == 0 and client is None and scheduler is None:
+        mode, nworkers = "serial (this process)", 1
+    elif client is not None:
+        mode, nworkers = "dask client", len(client.scheduler_info()["workers"])
+    elif scheduler is not None:
+        from distributed import Client
+
+        client = Client(scheduler)
+        own = (client, None)
+        mode, nworkers = f"dask scheduler {scheduler}", len(client.scheduler_info()["workers"])
+    else:
+        nworkers = workers or os.cpu_count() or 1
+        mode = f"dask LocalCluster, {nworkers} worker processes x 1 thread"
+        if todo:
+            client, cluster = _local_cluster(nworkers)
+            own = (client, cluster)
+    session = man.start_session(mode, spec.trials, len(todo), reused)
+    todo_trials = sum(b - a for a, b in todo)
+    bar = _bar(progress, todo_trials, spec.name)
+    failed_chunks: list[str] = []
+    t0 = time.perf_counter()
+
+    def done(res: dict[str, Any]) -> None:
+        man.write_chunk(p, res, session)
+        if bar is not None:
+            bar.update(res["b"] - res["a"])
+            bar.set_postfix(failed=sum(c["failed"] for c in man.d["chunks"].values()), refresh=False)
+        if on_chunk is not None:
+            on_chunk(res)
+
+    try:
+        if todo and client is None:
+            for a, b in todo:
+                done(run_chunk(p, bundle, a, b))
+        elif todo:
+            from distributed import as_completed
+
+            pf = client.scatter(p, broadcast=True)
+            bf = client.scatter(bundle, broadcast=True)
+            futures = [
+                client.submit(
+                    run_chunk, pf, bf, a, b, key=f"smafmu-sweep-{p.key[:12]}-{_chunk_name(a, b)}", retries=1
+                )
+                for a, b in todo
+            ]
+            for f in as_completed(futures):
+                try:
+                    res = f.result()
+                except Exception as e:  # a task lost for good: keep going, report at the end
+                    failed_chunks.append(f"{f.key}: {type(e).__name__}: {e}")
+                    continue
+                done(res)
+                f.release()
+    finally:
+        wall = time.perf_counter() - t0
+        if bar is not None:
+            bar.close()
+        man.end_session(
+            wall_s=round(wall, 3),
+            chunks_computed=len(todo) - len(failed_chunks),
+            lost=failed_chunks,
+            trials_per_s=round(todo_trials / wall, 3) if wall > 0 and todo else None,
+        )
+        if own is not None:
+            own[0].close()
+            if own[1] is not None:
+                own[1].close()
+    if failed_chunks:
+        raise SweepError(
+            f"{len(failed_chunks)} chunks were lost ({failed_chunks[0]}...); run again to compute them"
+        )
+    table = read_table(out, p, spec.trials)
+    oc = Outcome(out, p, table, len(todo), reused, wall, nworkers, mode)
+    _write_tables(oc)
+    if report:
+        from . import report as _report
+
+        _report.write(oc)
+    return oc
+
+
+def _bar(progress: bool, total: int, name: str):
+    if not progress or total == 0:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="trial", desc=name, smoothing=0.05, file=sys.stderr)
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return "" if math.isnan(v) else repr(v)
+    return str(v)
+
+
+def _write_tables(oc: Outcome) -> None:
+    import csv
+    import io
+
+    import pyarrow.parquet as pq
+
+    pq.write_table(oc.table, oc.out / "results.parquet")
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    cols = oc.table.column_names
+    w.writerow(cols)
+    data = [oc.table.column(c).to_pylist() for c in cols]
+    for row in zip(*data):
+        w.writerow([_fmt(v) for v in row])
+    (oc.out / "results.csv").write_text(buf.getvalue())
+
+
+# ---------------------------------------------------------------------------------------
+# One trial alone
+
+
+def rerun(
+    spec: Spec | str | Path,
+    trial: int | dict[str, Any],
+    *,
+    controller: str | None = None,
+    dist: str | Path | None = None,
+    with_results: bool = False,
+) -> list[dict[str, Any]] | tuple[list[dict[str, Any]], dict[str, dict[str, Any]]]:
+    """Run one trial alone, in this process: its rows (as in the table), and with
+    `with_results` also every run's recording by "experiment id/controller". `trial` is
+    the trial index or a row of the table (its "trial" and "controller" are used)."""
+    if not isinstance(spec, Spec):
+        spec = load(spec, dist)
+    if isinstance(trial, dict):
+        controller = controller or trial.get("controller")
+        trial = int(trial["trial"])
+    if trial >= spec.trials:
+        spec = spec.with_trials(trial + 1)
+    p, bundle = plan(spec, dist)
+    if controller is not None:
+        if controller not in p.controllers:
+            raise SpecError(f"no controller {controller} (have {', '.join(p.controllers)})")
+        p = Plan(p.spec, p.key, (controller,), p.exp_ids, p.metrics, p.draw_types)
+    exps = _experiments(bundle)
+    rows = trial_rows(p, exps, trial)
+    if not with_results:
+        return rows
+    recs: dict[str, dict[str, Any]] = {}
+    starts = spec.start_values(trial)
+    for c in p.controllers:
+        for i, e in enumerate(exps):
+            try:
+                _, data = e.run(c, start_values=starts, with_results=True)
+            except _native.SimulationError:
+                continue
+            recs[f"{p.exp_ids[i]}/{c}"] = data
+    return rows, recs
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, float) and isinstance(b, float):
+        return (math.isnan(a) and math.isnan(b)) or a == b
+    return a == b
+
+
+# ---------------------------------------------------------------------------------------
+# Command line
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m smafmu.sweep",
+        description="Run a parameter study (grid or seeded Monte Carlo) of experiment files on Dask.",
+    )
+    ap.add_argument("spec", type=Path, help="the sweep spec file (TOML), e.g. packaging/sweeps/exp_f.toml")
+    ap.add_argument("--trials", type=int, help="override the spec's trial count")
+    ap.add_argument(
+        "--workers",
+        type=int,
+        help="worker processes of the local cluster (default: one per core; 0: no Dask, this process)",
+    )
+    ap.add_argument("--scheduler", help="run on an existing Dask cluster: tcp://HOST:PORT")
+    ap.add_argument("--out", type=Path, help="output folder (default: results/<spec name>)")
+    ap.add_argument("--dist", type=Path, help="where the systems' .ssp files are (default: the spec's, else dist)")
+    ap.add_argument("--fresh", action="store_true", help="discard the chunks of an earlier run in --out")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--only-trial", type=int, metavar="K", help="re-run trial K alone and compare with its stored rows")
+    ap.add_argument("--controller", help="with --only-trial: only this controller")
+    ap.add_argument("--signals", type=Path, metavar="DIR", help="with --only-trial: write each run's recording as CSV into DIR")
+    a = ap.parse_args(argv)
+    try:
+        spec = load(a.spec, a.dist)
+        if a.trials is not None:
+            spec = spec.with_trials(a.trials)
+        if a.only_trial is not None:
+            return _only_trial(spec, a)
+        oc = run(
+            spec,
+            out=a.out,
+            workers=a.workers,
+            scheduler=a.scheduler,
+            dist=a.dist,
+            fresh=a.fresh,
+            progress=not a.no_progress,
+        )
+    except (SpecError, SweepError, _native.SimulationError) as e:
+        print(f"smafmu.sweep: {e}", file=sys.stderr)
+        return 1
+    status = oc.table.column("status").to_pylist()
+    print(
+        f"{spec.name}: {spec.trials} trials x {len(oc.plan.controllers)} controllers, "
+        f"{status.count('failed')} rows failed; {oc.computed} chunks computed, {oc.reused} reused, "
+        f"{oc.wall_s:.1f} s ({oc.mode}); wrote {oc.out / 'REPORT.md'}"
+    )
+    return 0
+
+
+def _only_trial(spec: Spec, a: argparse.Namespace) -> int:
+    res = rerun(spec, a.only_trial, controller=a.controller, dist=a.dist, with_results=a.signals is not None)
+    rows, recs = res if isinstance(res, tuple) else (res, {})
+    out = a.out or Path("results") / spec.name
+    stored = {}
+    if (out / "manifest.json").exists():
+        t = read_table(out)
+        for r in t.to_pylist():
+            if r["trial"] == a.only_trial:
+                stored[r["controller"]] = r
+    same = True
+    for r in rows:
+        print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()}))
+        s = stored.get(r["controller"])
+        if s is not None:
+            diff = [k for k in r if not _same(r[k], s.get(k))]
+            if diff:
+                same = False
+                print(f"  differs from the stored row in {out}: {', '.join(diff)}", file=sys.stderr)
+            else:
+                print(f"  identical to the stored row in {out / 'results.parquet'}", file=sys.stderr)
+    if a.signals is not None:
+        import csv
+
+        a.signals.mkdir(parents=True, exist_ok=True)
+        for name, data in recs.items():
+            f = a.signals / f"trial{a.only_trial}_{name.replace('/', '_')}.csv"
+            with open(f, "w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(list(data))
+                for row in zip(*[v.tolist() for v in data.values()]):
+                    w.writerow([repr(x) for x in row])
+            print(f"  wrote {f}", file=sys.stderr)
+    return 0 if same else 2
+
+
+if __name__ == "__main__":
+    # run the importable module's main, so that what the tasks pickle is
+    # smafmu.sweep.run_chunk (which every worker can import), not __main__.run_chunk
+    from smafmu.sweep import main as _main
+
+    sys.exit(_main())

@@ -1,0 +1,277 @@
+"""Parameter studies on Dask (`python -m smafmu.sweep`, python/smafmu/sweep.py): every test
+on a LocalCluster of 2 worker processes and a small N.
+
+* serial (no Dask) and distributed runs give the same table, bit for bit;
+* a worker killed mid-sweep costs a retry: the sweep completes with every trial once;
+* a client killed mid-sweep resumes on the next run, and no chunk is computed twice (the
+  manifest's log);
+* a draw that an FMU refuses is a row with status "failed" and the FMU's message;
+* Exp. f's success rate is a function of its seed alone.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pyarrow.parquet as pq
+import pytest
+
+import smafmu
+from smafmu import sweep
+from smafmu.spec import SpecError
+from fmu import DIST, ROOT
+
+GRASP = ROOT / "packaging" / "experiments" / "hand" / "grasp.toml"
+EXP_F = ROOT / "packaging" / "sweeps" / "exp_f.toml"
+EXP_G = ROOT / "packaging" / "sweeps" / "exp_g.toml"
+
+
+def grasp_spec(tmp_path, trials, chunk, extra="", name="grasp_small"):
+    """A small grasp study (the structure of Exp. f)."""
+    p = tmp_path / f"{name}.toml"
+    p.write_text(
+        f"""
+name = "{name}"
+experiments = ["{GRASP}"]
+dist = "{DIST}"
+trials = {trials}
+seed = 7
+chunk = {chunk}
+success = "held"
+compare = ["ANFTSMC", "ESMC"]
+
+[[vary]]
+name = "object"
+target = "object.object"
+choice = [1, 2, 3]
+with = {{ "command.posture" = [3, 4, 5] }}
+
+[[vary]]
+name = "Ta_degC"
+targets = ["plant_*.Ta"]
+uniform = [20.0, 30.0]
+unit = "degC"
+
+[[vary]]
+name = "h"
+targets = ["plant_*.h"]
+normal = {{ mean = 150.0, sd = 10.0, clip = [120.0, 180.0] }}
+{extra}
+
+[[metric]]
+column = "held"
+name = "held"
+
+[[metric]]
+column = "grip_min_Nm"
+name = "smallest grip at 15 s"
+better = "higher"
+"""
+    )
+    return p
+
+
+@pytest.fixture(scope="module")
+def client():
+    from distributed import Client, LocalCluster
+
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    c = Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
+def table_bytes(out):
+    return (out / "results.csv").read_bytes(), pq.read_table(out / "results.parquet")
+
+
+def test_serial_and_distributed_give_the_same_table(tmp_path, client):
+    spec = grasp_spec(tmp_path, trials=8, chunk=2)
+    a = sweep.run(spec, out=tmp_path / "serial", workers=0, progress=False)
+    b = sweep.run(spec, out=tmp_path / "dask", client=client, progress=False)
+    assert a.mode.startswith("serial") and b.mode == "dask client"
+    ca, ta = table_bytes(tmp_path / "serial")
+    cb, tb = table_bytes(tmp_path / "dask")
+    assert ca == cb and ta.equals(tb)
+    rows = ta.to_pylist()
+    assert [(r["trial"], r["controller"]) for r in rows] == [(t, c) for t in range(8) for c in ("ANFTSMC", "ESMC")]
+    # both controllers on the same draws
+    for t in range(8):
+        x, y = rows[2 * t], rows[2 * t + 1]
+        assert (x["object"], x["Ta_degC"], x["h"]) == (y["object"], y["Ta_degC"], y["h"])
+        assert 20 <= x["Ta_degC"] <= 30 and 120 <= x["h"] <= 180
+    # a larger sweep with the same seed extends the table: its first trials are the same
+    c = sweep.run(spec, out=tmp_path / "dask", client=client, trials=12, progress=False)
+    assert c.reused == 4 and c.computed == 2
+    assert c.table.slice(0, 16).equals(tb)
+    for f in ("REPORT.md", "summary.json", "summary.csv", "success.png", "metrics_box.png", "metrics_hist.png", "compare.png"):
+        assert (tmp_path / "dask" / f).is_file(), f
+
+
+def test_a_killed_worker_costs_a_retry_and_every_trial_appears_once(tmp_path):
+    from distributed import Client, LocalCluster
+
+    spec = grasp_spec(tmp_path, trials=24, chunk=2)
+    want = sweep.run(spec, out=tmp_path / "serial", workers=0, progress=False).table
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    c = Client(cluster)
+    try:
+        pids = list(c.run(os.getpid).values())
+        killed = []
+
+        def kill_one(res):
+            if not killed:
+                victim = next(p for p in pids if not res["worker"].endswith(f":{p}"))
+                os.kill(victim, signal.SIGKILL)  # the other worker, busy with its next chunk
+                killed.append(victim)
+
+        got = sweep.run(spec, out=tmp_path / "dask", client=c, progress=False, on_chunk=kill_one)
+        assert killed
+        # the worker process is gone (its nanny started a new one)
+        time.sleep(0.5)
+        with pytest.raises(ProcessLookupError):
+            os.kill(killed[0], 0)
+    finally:
+        c.close()
+        cluster.close()
+    keys = [(r["trial"], r["controller"]) for r in got.table.to_pylist()]
+    assert len(keys) == len(set(keys)) == 48
+    assert got.table.equals(want)
+    man = json.loads((tmp_path / "dask" / "manifest.json").read_text())
+    assert sorted(e["chunk"] for e in man["log"]) == sorted(man["chunks"]) and len(man["chunks"]) == 12
+    assert man["sessions"][-1]["lost"] == []
+
+
+def test_a_killed_client_resumes_and_computes_no_chunk_twice(tmp_path):
+    spec = grasp_spec(tmp_path, trials=60, chunk=2)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "smafmu.sweep", str(spec), "--workers", "2", "--out", str(out), "--no-progress"]
+    # its own session, so that the client and its local cluster are killed together
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    man = out / "manifest.json"
+    deadline = time.time() + 120
+    written = 0
+    try:
+        while time.time() < deadline and proc.poll() is None:
+            if man.exists():
+                try:
+                    written = len(json.loads(man.read_text())["chunks"])
+                except (ValueError, KeyError):
+                    written = 0
+                if written >= 3:
+                    break
+            time.sleep(0.01)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    first = json.loads(man.read_text())
+    done_first = set(first["chunks"])
+    assert 3 <= len(done_first) < 30, f"the kill should land mid-sweep ({len(done_first)} of 30 chunks)"
+    # the rerun resumes: only the missing chunks are computed
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(man.read_text())
+    log = [e["chunk"] for e in d["log"]]
+    assert len(log) == len(set(log)) == 30, "a chunk was computed twice"
+    assert {e["chunk"] for e in d["log"] if e["session"] == 1} == done_first
+    assert d["sessions"][1]["chunks_reused"] == len(done_first)
+    assert d["sessions"][1]["chunks_to_compute"] == 30 - len(done_first)
+    t = pq.read_table(out / "results.parquet")
+    keys = [(x["trial"], x["controller"]) for x in t.to_pylist()]
+    assert len(keys) == len(set(keys)) == 120
+    want = sweep.run(spec, out=tmp_path / "serial", workers=0, progress=False, report=False).table
+    assert t.equals(want)
+
+
+def test_a_refused_draw_is_recorded_not_fatal(tmp_path, client):
+    # Ta up to 40 degC: above Mf = 35.86 degC the plant refuses its parameters; a radius
+    # scale up to 2.5 puts the finger joint inside the object for some draws
+    extra = """
+[[vary]]
+name = "radius_scale"
+target = "object.radius_scale"
+uniform = [1.0, 2.5]
+"""
+    spec = grasp_spec(tmp_path, trials=12, chunk=3, extra=extra).read_text()
+    spec = spec.replace("uniform = [20.0, 30.0]", "uniform = [28.0, 40.0]")
+    p = tmp_path / "failing.toml"
+    p.write_text(spec)
+    got = sweep.run(p, out=tmp_path / "out", client=client, progress=False)
+    rows = got.table.to_pylist()
+    assert len(rows) == 24
+    failed = [r for r in rows if r["status"] == "failed"]
+    ok = [r for r in rows if r["status"] == "ok"]
+    assert failed and ok
+    for r in failed:
+        hot = r["Ta_degC"] >= 35.86
+        assert ("the rest state would not be fully martensitic" in r["message"]) == hot, r
+        assert r["message"].startswith("grasp: "), r["message"]
+        assert "inside the object" in r["message"] or hot
+        assert r["held"] != r["held"]  # NaN
+    for r in ok:
+        assert r["Ta_degC"] < 35.86 and r["message"] == ""
+    # a trial that ran after refused ones on the same worker is the trial alone
+    for r in ok[:2]:
+        alone = sweep.rerun(p, r)
+        assert alone == [r]
+    summ = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summ["controllers"]["ANFTSMC"]["failed"] == len(failed) // 2
+    assert "## Failed trials" in (tmp_path / "out" / "REPORT.md").read_text()
+
+
+def test_exp_f_success_rate_is_reproducible_from_its_seed(tmp_path, client):
+    a = sweep.run(EXP_F, out=tmp_path / "a", client=client, trials=10, progress=False)
+    b = sweep.run(EXP_F, out=tmp_path / "b", workers=0, trials=10, progress=False)
+    assert a.table.equals(b.table)
+    sa = json.loads((tmp_path / "a" / "summary.json").read_text())
+    sb = json.loads((tmp_path / "b" / "summary.json").read_text())
+    for c in ("ANFTSMC", "ESMC"):
+        assert sa["controllers"][c]["success_rate"] == sb["controllers"][c]["success_rate"]
+    cols = a.table.column_names
+    for c in ("trial", "controller", "object", "radius_scale", "distance_scale", "angle_offset_deg", "Ta_degC", "h",
+              "held", "t_held_s", "grip_min_Nm", "T_max_degC", "status"):
+        assert c in cols
+    rows = a.table.to_pylist()
+    assert {r["object"] for r in rows} <= {1, 2, 3}
+    assert all(0.95 <= r["radius_scale"] <= 1.05 and -3 <= r["angle_offset_deg"] <= 3 for r in rows)
+    # one trial alone from the command line, compared with its stored rows
+    r = subprocess.run([sys.executable, "-m", "smafmu.sweep", str(EXP_F), "--only-trial", "7", "--out", str(tmp_path / "a")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.count("identical to the stored row") == 2
+    assert json.loads(r.stdout.splitlines()[0])["trial"] == 7
+
+
+def test_exp_g_spec_resolves_its_metrics(tmp_path):
+    p, _ = sweep.plan(sweep.load(EXP_G))
+    assert p.controllers == ("ANFTSMC", "ESMC") and p.exp_ids == ("exp_b", "exp_d_step")
+    assert len(p.metrics) == 11
+    sv = p.spec.start_values(3)
+    assert sv["plant.CA"] == sv["plant.CM"] and sv["plant.CA"][1] == "MPa/K"
+    assert 0 <= sv["plant.load_mass"] <= 0.1
+
+
+def test_spec_errors_name_the_field(tmp_path):
+    base = grasp_spec(tmp_path, 4, 2).read_text()
+    for bad, msg in [
+        (base.replace("seed = 7", "seed = 7\ntrails = 3"), "unknown keys"),
+        (base.replace('name = "smallest grip at 15 s"', 'name = "smallest grip"'), "no metric row"),
+        (base.replace("uniform = [20.0, 30.0]", "uniform = [20.0]"), "uniform = \\[low, high\\]"),
+        (base.replace('with = { "command.posture" = [3, 4, 5] }', 'with = { "command.posture" = [3, 4] }'), "one value per"),
+    ]:
+        p = tmp_path / "bad.toml"
+        p.write_text(bad)
+        with pytest.raises(SpecError, match=msg):
+            sweep.plan(sweep.load(p))
+    out = tmp_path / "o"
+    sweep.run(grasp_spec(tmp_path, 2, 1), out=out, workers=0, progress=False, report=False)
+    other = tmp_path / "seed8.toml"
+    other.write_text(grasp_spec(tmp_path, 2, 1).read_text().replace("seed = 7", "seed = 8"))
+    with pytest.raises(sweep.SweepError, match="--fresh"):
+        sweep.run(other, out=out, workers=0, progress=False)
+    assert sweep.run(other, out=out, workers=0, progress=False, fresh=True, report=False).computed == 2

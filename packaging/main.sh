@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job from a fresh clone: build and package the FMUs and SSP systems into dist/,
 # then co-simulate the paper's experiments through them and write results/ (CSVs, PNG
-# plots, REPORT.md). Every .fmu carries linux64 (glibc 2.17), win64 and darwin64 binaries;
+# plots, REPORT.md), then the grasp study, Exp. f (results/exp_f, on Dask, linked from
+# results/REPORT.md). Every .fmu carries linux64 (glibc 2.17), win64 and darwin64 binaries;
 # the tools for those come from packaging/setup-cross.sh (Debian packages, rustup targets,
 # the ziglang wheel, cargo-zigbuild). `--host-only`: only this machine's platform, no
 # set-up. Needs the Rust toolchain and Python 3.11 (.venv holds FMPy, PythonFMU for the
@@ -17,3 +18,5 @@ echo "==> HandMechanics.fmu (PythonFMU hand model for SmaWireHand.ssp)"
 "$PYTHON" tests/foreign/build_mechanics.py target/foreign
 echo "==> building, packaging and running the experiments"
 cargo run --release -p packaging -- all --extra-fmu target/foreign/HandMechanics.fmu "$@"
+echo "==> Exp. f, the grasp study (50 trials, both controllers, Dask LocalCluster)"
+bash python/sweep.sh packaging/sweeps/exp_f.toml --trials 50 --out results/exp_f --fresh --no-progress

@@ -2,7 +2,8 @@
 # Every test of the project, from a fresh clone: formatting and lints, packaging of both
 # FMUs and the SSP, the Rust unit/property/fuzz/concurrency tests, then the FMPy, libcosim
 # and conformance tests on the packaged files, the static checks of every platform's
-# binaries and the win64 runs under Wine, and the conformance table.
+# binaries and the win64 runs under Wine, the Python package and its parameter studies on
+# Dask, and the conformance table.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source tests/venv.sh
@@ -16,6 +17,8 @@ echo "==> HandMechanics.fmu (PythonFMU: the other exporter's hand for SmaWireHan
 "$PYTHON" tests/foreign/build_mechanics.py target/foreign
 echo "==> packaging (dist/*.fmu with linux64 (glibc 2.17), win64 and darwin64 binaries; dist/*.ssp)"
 cargo run --release -p packaging -- build --extra-fmu target/foreign/HandMechanics.fmu
+echo "==> Python package of the master (maturin develop --release into .venv)"
+VIRTUAL_ENV="$PWD/.venv" "$PWD/.venv/bin/maturin" develop --release -q -m python/Cargo.toml
 echo "==> cargo test (fuzzing: ${SMAFMU_FUZZ_SECONDS:-60} s per FMU)"
 cargo test --workspace --release -q
 echo "==> FMPy / libcosim tests"

@@ -234,6 +234,11 @@ pub fn index(out: &Path, sets: &[&str]) -> Result<(), String> {
     for set in sets {
         let _ = writeln!(s, "- [{set}]({set}/REPORT.md)");
     }
+    s.push_str(
+        "\nParameter studies, written by `python -m smafmu.sweep` (docs/parameter-studies.md; \
+         `bash packaging/main.sh` runs Exp. f):\n\n\
+         - [exp_f: the grasp study, 50 trials, both controllers](exp_f/REPORT.md)\n",
+    );
     s.push('\n');
     let path = out.join("REPORT.md");
     std::fs::write(&path, s).map_err(|e| format!("{}: {e}", path.display()))

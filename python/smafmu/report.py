@@ -246,7 +246,7 @@ def write(oc: Outcome) -> None:
             )
     r += ["", "Columns and the metric rows they hold:", "", "| column | experiment | metric row | better |", "|---|---|---|---|"]
     for col, ei, name, better in p.metrics:
-        r.append(f"| `{col}` | {p.exp_ids[ei]} | {name} | {better} |")
+        r.append(f"| `{col}` | {p.exp_ids[ei]} | {name.replace('|', chr(92) + '|')} | {better} |")
     if "compare" in summ:
         cm = summ["compare"]
         a, b = cm["first"], cm["second"]

@@ -452,8 +452,11 @@ class Outcome:
 def _local_cluster(workers: int):
     import logging
 
+    import dask
     from distributed import Client, LocalCluster
 
+    # the workers' statistical profiler samples the task thread every 10 ms: not needed
+    dask.config.set({"distributed.worker.profile.enabled": False})
     cluster = LocalCluster(
         n_workers=workers,
         threads_per_worker=1,

@@ -77,9 +77,9 @@ fn start_value(target: &str, v: &Bound<'_, PyAny>) -> PyResult<StartValue> {
     }
     if let Ok(t) = v.cast::<PyTuple>() {
         // (value, "unit"): a number and its unit, exactly
-        let (x, unit): (f64, String) = t.extract().map_err(|_| {
-            PyTypeError::new_err(format!("{what}: a tuple is (number, \"unit\")"))
-        })?;
+        let (x, unit): (f64, String) = t
+            .extract()
+            .map_err(|_| PyTypeError::new_err(format!("{what}: a tuple is (number, \"unit\")")))?;
         return Ok(StartValue::new(target, Literal::Real(x), Some(&unit)));
     }
     if v.hasattr("__index__")? {

@@ -1,0 +1,117 @@
+"""Throughput of the sweep engine (run on demand, not a test):
+
+    .venv/bin/python python/bench_sweep.py [--trials 200] [--chunk 10] [--spec packaging/sweeps/exp_f.toml]
+
+1. the single-process master: the same trials run one after another in this process
+   (smafmu.Experiment reused, no Dask, no files): its per-trial cost c;
+2. the sweep on a LocalCluster of 1 worker and of 2 workers (processes, one thread each),
+   warm (each worker has loaded its systems once), timed from the first task submitted to
+   the last chunk written, chunk files and manifest included;
+3. the client's cost per chunk written (Parquet chunk + manifest);
+and projects a 64-worker cluster from c, the per-chunk overhead and the client's cost.
+Each figure is the best of --repeat runs (the machine is shared).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from smafmu import sweep
+
+
+def best_of(n, f):
+    return min(f() for _ in range(n))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--spec", default="packaging/sweeps/exp_f.toml")
+    ap.add_argument("--trials", type=int, default=200)
+    ap.add_argument("--chunk", type=int, default=10)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--json", type=Path, help="also write the figures here")
+    a = ap.parse_args()
+    spec = sweep.load(a.spec).with_trials(a.trials)
+    import dataclasses
+
+    spec = dataclasses.replace(spec, chunk=a.chunk)
+    p, bundle = sweep.plan(spec)
+    exps = sweep._experiments(bundle)
+    n = a.trials
+    runs_per_trial = len(p.controllers) * len(exps)
+
+    def serial():
+        t0 = time.perf_counter()
+        for t in range(n):
+            sweep.trial_rows(p, exps, t)
+        return time.perf_counter() - t0
+
+    t_serial = best_of(a.repeat, serial)
+    c = t_serial / n
+    print(f"single-process master: {n} trials ({runs_per_trial} runs each) in {t_serial:.3f} s: "
+          f"{n / t_serial:.2f} trials/s, c = {1e3 * c:.2f} ms per trial")
+
+    # the client's cost per chunk: write n/chunk chunks of real rows
+    res = sweep.run_chunk(p, bundle, 0, a.chunk)
+    with tempfile.TemporaryDirectory() as d:
+        man = sweep.Manifest(Path(d), p, fresh=True)
+        t0 = time.perf_counter()
+        k = max(1, n // a.chunk)
+        for i in range(k):
+            man.write_chunk(p, {**res, "a": i * a.chunk, "b": (i + 1) * a.chunk}, 1)
+        w = (time.perf_counter() - t0) / k
+    print(f"client: {1e3 * w:.2f} ms per chunk written (Parquet chunk + manifest of {k} chunks)")
+
+    from distributed import Client, LocalCluster
+
+    figures = {"trials": n, "chunk": a.chunk, "serial_s": t_serial, "c_s": c, "client_write_s": w}
+    for workers in (1, 2):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+        try:
+            with tempfile.TemporaryDirectory() as d:
+                # warm-up: every worker loads the systems (its per-process cache)
+                sweep.run(spec, out=Path(d) / "warm", client=client, trials=2 * workers * a.chunk,
+                          progress=False, report=False)
+                walls = []
+                for r in range(a.repeat):
+                    out = Path(d) / f"r{r}"
+                    sweep.run(spec, out=out, client=client, progress=False, report=False)
+                    walls.append(json.loads((out / "manifest.json").read_text())["sessions"][-1]["wall_s"])
+                wall = min(walls)
+        finally:
+            client.close()
+            cluster.close()
+        rate = n / wall
+        figures[f"w{workers}_s"] = wall
+        print(f"{workers} worker(s): {n} trials in {wall:.3f} s (best of {a.repeat}, "
+              f"runs {', '.join(f'{x:.2f}' for x in walls)}): {rate:.2f} trials/s, "
+              f"{rate / workers:.2f} per worker = {100 * rate / workers * c:.1f} % of the single-process master")
+    s = figures["w1_s"] / figures["w2_s"]
+    print(f"2 workers / 1 worker: {s:.2f}x")
+    chunks = math.ceil(n / a.chunk)
+    # per-chunk overhead of a worker beyond its trials (scheduling, transfer, the client)
+    o = max(0.0, figures["w1_s"] / chunks - a.chunk * c)
+    figures["overhead_per_chunk_s"] = o
+    print(f"overhead per chunk (1 worker): {1e3 * o:.1f} ms, {100 * o / (a.chunk * c):.1f} % of a chunk's trials")
+    for P in (64,):
+        per_worker = 1 / (c + o / a.chunk)
+        worker_bound = P * per_worker
+        client_bound = a.chunk / w
+        rate = min(worker_bound, client_bound)
+        figures[f"projected_{P}"] = rate
+        print(f"projection, {P} workers: min({P} x {per_worker:.2f} trials/s per worker = {worker_bound:.0f}, "
+              f"client {client_bound:.0f} trials/s at {1e3 * w:.2f} ms per chunk of {a.chunk}) "
+              f"= {rate:.0f} trials/s; Exp. f at N = 10000 in {10000 / rate:.0f} s")
+    if a.json:
+        a.json.write_text(json.dumps(figures, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()

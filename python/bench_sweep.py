@@ -7,7 +7,7 @@
 2. the sweep on a LocalCluster of 1 worker and of 2 workers (processes, one thread each),
    warm (each worker has loaded its systems once), timed from the first task submitted to
    the last chunk written, chunk files and manifest included;
-3. the client's cost per chunk written (Parquet chunk + manifest);
+3. the client's cost per chunk written (its file and its line in chunks.jsonl);
 and projects a 64-worker cluster from c, the per-chunk overhead and the client's cost.
 Each figure is the best of --repeat runs (the machine is shared).
 """
@@ -64,9 +64,9 @@ def main() -> None:
         t0 = time.perf_counter()
         k = max(1, n // a.chunk)
         for i in range(k):
-            man.write_chunk(p, {**res, "a": i * a.chunk, "b": (i + 1) * a.chunk}, 1)
+            man.write_chunk({**res, "a": i * a.chunk, "b": (i + 1) * a.chunk}, 1)
         w = (time.perf_counter() - t0) / k
-    print(f"client: {1e3 * w:.2f} ms per chunk written (Parquet chunk + manifest of {k} chunks)")
+    print(f"client: {1e3 * w:.2f} ms per chunk written (its file and its log line, {k} chunks)")
 
     from distributed import Client, LocalCluster
 

@@ -141,7 +141,7 @@ def test_a_killed_worker_costs_a_retry_and_every_trial_appears_once(tmp_path):
     keys = [(r["trial"], r["controller"]) for r in got.table.to_pylist()]
     assert len(keys) == len(set(keys)) == 48
     assert got.table.equals(want)
-    man = json.loads((tmp_path / "dask" / "manifest.json").read_text())
+    man = sweep.read_manifest(tmp_path / "dask")
     assert sorted(e["chunk"] for e in man["log"]) == sorted(man["chunks"]) and len(man["chunks"]) == 12
     assert man["sessions"][-1]["lost"] == []
 
@@ -152,16 +152,13 @@ def test_a_killed_client_resumes_and_computes_no_chunk_twice(tmp_path):
     cmd = [sys.executable, "-m", "smafmu.sweep", str(spec), "--workers", "2", "--out", str(out), "--no-progress"]
     # its own session, so that the client and its local cluster are killed together
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    man = out / "manifest.json"
+    man = out / "chunks.jsonl"
     deadline = time.time() + 120
     written = 0
     try:
         while time.time() < deadline and proc.poll() is None:
             if man.exists():
-                try:
-                    written = len(json.loads(man.read_text())["chunks"])
-                except (ValueError, KeyError):
-                    written = 0
+                written = man.read_text().count("\n")
                 if written >= 3:
                     break
             time.sleep(0.01)
@@ -169,13 +166,13 @@ def test_a_killed_client_resumes_and_computes_no_chunk_twice(tmp_path):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-    first = json.loads(man.read_text())
+    first = sweep.read_manifest(out)
     done_first = set(first["chunks"])
     assert 3 <= len(done_first) < 30, f"the kill should land mid-sweep ({len(done_first)} of 30 chunks)"
     # the rerun resumes: only the missing chunks are computed
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    d = json.loads(man.read_text())
+    d = sweep.read_manifest(out)
     log = [e["chunk"] for e in d["log"]]
     assert len(log) == len(set(log)) == 30, "a chunk was computed twice"
     assert {e["chunk"] for e in d["log"] if e["session"] == 1} == done_first

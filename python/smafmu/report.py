@@ -194,7 +194,7 @@ def write(oc: Outcome) -> None:
             lines.append(",".join([c, m] + ["" if s[k] is None else repr(s[k]) for k in ("n", "mean", "sd", "min", "p5", "median", "p95", "max")]))
     (oc.out / "summary.csv").write_text("\n".join(lines) + "\n")
     files = plots(oc, summ)
-    man = json.loads((oc.out / "manifest.json").read_text())
+    man = json.loads((oc.out / "manifest.json").read_text())  # its sessions
     r = [f"# {spec.title}", ""]
     if spec.description:
         r += [spec.description, ""]
@@ -206,7 +206,7 @@ def write(oc: Outcome) -> None:
         "metrics, computed by `cosim::evaluate`.",
         "",
         "Files: `results.parquet` and `results.csv` (one row per trial and controller: draws, metrics, status, "
-        "message), `summary.json` / `summary.csv`, `manifest.json` (chunks and their log), "
+        "message), `summary.json` / `summary.csv`, `manifest.json` and `chunks.jsonl` (the chunks and their log), "
         + ", ".join(f"`{f}`" for f in files)
         + ".",
         "",

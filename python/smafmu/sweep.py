@@ -9,7 +9,8 @@ experiment file on them through the Rust master; its rows hold its draws, its me
 Trials run in chunks of consecutive trials, one Dask task each, on a LocalCluster (one
 worker process per core, one thread each) or on an existing scheduler (``--scheduler``).
 Each worker loads every system once and resets it between runs. Each finished chunk is
-written to ``chunks/`` and recorded in ``manifest.json`` before the next is taken, so an
+written to ``chunks/`` and recorded in ``chunks.jsonl`` (with ``manifest.json``) as it
+finishes, so an
 interrupted sweep resumes from the chunks already written; a killed worker costs a retry
 of its task; a trial whose draw an FMU refuses is a row with status "failed" and the
 FMU's message.
@@ -46,6 +47,7 @@ __all__ = [
     "run",
     "rerun",
     "read_table",
+    "read_manifest",
     "main",
 ]
 
@@ -257,10 +259,14 @@ def run_chunk(p: Plan, bundle: dict[str, Any], a: int, b: int) -> dict[str, Any]
     t0 = time.perf_counter()
     exps = _experiments(bundle)
     rows = [r for t in range(a, b) for r in trial_rows(p, exps, t)]
+    # the chunk file is made here, on the worker: the client only writes its bytes
+    data = _table_bytes(_arrow_table(p, rows))
     return {
         "a": a,
         "b": b,
-        "rows": rows,
+        "parquet": data,
+        "rows": len(rows),
+        "failed": sum(r["status"] != "ok" for r in rows),
         "wall_s": time.perf_counter() - t0,
         "worker": f"{socket.gethostname()}:{os.getpid()}",
     }
@@ -317,16 +323,20 @@ def _table_bytes(table) -> bytes:
 
 
 class Manifest:
-    """manifest.json: the spec's key, every chunk written (file, rows, sha256, who computed
-    it) and a log of every chunk write, so that a resumed sweep can prove it recomputed
-    nothing."""
+    """The manifest of an output folder: `manifest.json` (the spec's key, the chunk size,
+    the columns, one entry per session) and `chunks.jsonl`, appended one line per chunk
+    written (its trial range, file, rows, failures, SHA-256, session, worker, time). The
+    log is append-only, so writing a chunk costs the same at the first chunk and the
+    ten-thousandth, and a resumed sweep can show that it recomputed nothing."""
 
     def __init__(self, out: Path, p: Plan, fresh: bool):
         self.out = out
         self.path = out / "manifest.json"
+        self.log_path = out / "chunks.jsonl"
         self.chunks_dir = out / "chunks"
         if fresh and self.path.exists():
             self.path.unlink()
+            self.log_path.unlink(missing_ok=True)
             shutil.rmtree(self.chunks_dir, ignore_errors=True)
         if self.path.exists():
             d = json.loads(self.path.read_text())
@@ -339,6 +349,7 @@ class Manifest:
             if d.get("chunk") != p.spec.chunk:
                 raise SweepError(f"{out}: its chunks hold {d.get('chunk')} trials, the spec {p.spec.chunk}")
         else:
+            self.log_path.unlink(missing_ok=True)
             d = {
                 "format": FORMAT,
                 "spec": str(p.spec.path),
@@ -347,15 +358,17 @@ class Manifest:
                 "seed": p.spec.seed,
                 "chunk": p.spec.chunk,
                 "columns": p.columns,
-                "chunks": {},
-                "log": [],
                 "sessions": [],
             }
         self.d = d
+        self.chunks, self.log = _read_log(self.log_path)
+        self.failed = sum(c["failed"] for c in self.chunks.values())
         self.chunks_dir.mkdir(parents=True, exist_ok=True)
+        if not self.path.exists():
+            self.save()
 
     def done(self, a: int, b: int) -> bool:
-        c = self.d["chunks"].get(_chunk_name(a, b))
+        c = self.chunks.get(_chunk_name(a, b))
         if not c:
             return False
         f = self.out / c["file"]
@@ -381,31 +394,54 @@ class Manifest:
         self.d["sessions"][-1].update(info)
         self.save()
 
-    def write_chunk(self, p: Plan, res: dict[str, Any], session: int) -> None:
+    def write_chunk(self, res: dict[str, Any], session: int) -> None:
+        """The chunk's file (atomically: a temporary name, then renamed), then its line."""
         a, b = res["a"], res["b"]
         name = _chunk_name(a, b)
-        data = _table_bytes(_arrow_table(p, res["rows"]))
+        data = res["parquet"]
         rel = f"chunks/{name}.parquet"
         _write_atomic(self.out / rel, data)
-        self.d["chunks"][name] = {
+        entry = {
+            "chunk": name,
             "trials": [a, b],
             "file": rel,
-            "rows": len(res["rows"]),
-            "failed": sum(r["status"] != "ok" for r in res["rows"]),
+            "rows": res["rows"],
+            "failed": res["failed"],
             "sha256": hashlib.sha256(data).hexdigest(),
+            "session": session,
+            "worker": res.get("worker"),
+            "wall_s": round(res.get("wall_s", 0.0), 4),
         }
-        self.d["log"].append(
-            {
-                "chunk": name,
-                "session": session,
-                "worker": res.get("worker"),
-                "wall_s": round(res.get("wall_s", 0.0), 4),
-            }
-        )
-        self.save()
+        with open(self.log_path, "a") as f:
+            f.write(json.dumps(entry) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        self.chunks[name] = entry
+        self.log.append(entry)
+        self.failed += res["failed"]
 
     def save(self) -> None:
         _write_atomic(self.path, (json.dumps(self.d, indent=1) + "\n").encode())
+
+
+def _read_log(path: Path) -> tuple[dict[str, dict[str, Any]], list[dict[str, Any]]]:
+    log = []
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                log.append(json.loads(line))
+            except ValueError:  # a line cut short by a kill: its chunk is computed again
+                continue
+    return {e["chunk"]: e for e in log}, log
+
+
+def read_manifest(out: str | Path) -> dict[str, Any]:
+    """manifest.json with `chunks` (chunk name -> its entry, the last written) and `log`
+    (every chunk write, in order) from chunks.jsonl."""
+    out = Path(out)
+    d = json.loads((out / "manifest.json").read_text())
+    d["chunks"], d["log"] = _read_log(out / "chunks.jsonl")
+    return d
 
 
 def read_table(out: str | Path, p: Plan | None = None, trials: int | None = None):
@@ -415,7 +451,7 @@ def read_table(out: str | Path, p: Plan | None = None, trials: int | None = None
     import pyarrow.parquet as pq
 
     out = Path(out)
-    d = json.loads((out / "manifest.json").read_text())
+    d = read_manifest(out)
     n = trials if trials is not None else d.get("trials")
     parts = []
     for name, c in sorted(d["chunks"].items(), key=lambda kv: kv[1]["trials"][0]):
@@ -520,10 +556,10 @@ def run(
     t0 = time.perf_counter()
 
     def done(res: dict[str, Any]) -> None:
-        man.write_chunk(p, res, session)
+        man.write_chunk(res, session)
         if bar is not None:
             bar.update(res["b"] - res["a"])
-            bar.set_postfix(failed=sum(c["failed"] for c in man.d["chunks"].values()), refresh=False)
+            bar.set_postfix(failed=man.failed, refresh=False)
         if on_chunk is not None:
             on_chunk(res)
 

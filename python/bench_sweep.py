@@ -46,16 +46,20 @@ def main() -> None:
     n = a.trials
     runs_per_trial = len(p.controllers) * len(exps)
 
+    cpu_serial = []
+
     def serial():
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for t in range(n):
             sweep.trial_rows(p, exps, t)
+        cpu_serial.append(time.process_time() - c0)
         return time.perf_counter() - t0
 
     t_serial = best_of(a.repeat, serial)
     c = t_serial / n
+    c_cpu = min(cpu_serial) / n
     print(f"single-process master: {n} trials ({runs_per_trial} runs each) in {t_serial:.3f} s: "
-          f"{n / t_serial:.2f} trials/s, c = {1e3 * c:.2f} ms per trial")
+          f"{n / t_serial:.2f} trials/s, c = {1e3 * c:.2f} ms per trial (CPU {1e3 * c_cpu:.2f} ms)")
 
     # the client's cost per chunk: write n/chunk chunks of real rows
     res = sweep.run_chunk(p, bundle, 0, a.chunk)
@@ -68,21 +72,22 @@ def main() -> None:
         w = (time.perf_counter() - t0) / k
     print(f"client: {1e3 * w:.2f} ms per chunk written (its file and its log line, {k} chunks)")
 
-    from distributed import Client, LocalCluster
-
-    figures = {"trials": n, "chunk": a.chunk, "serial_s": t_serial, "c_s": c, "client_write_s": w}
+    figures = {"trials": n, "chunk": a.chunk, "serial_s": t_serial, "c_s": c, "c_cpu_s": c_cpu, "client_write_s": w}
     for workers in (1, 2):
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(cluster)
+        client, cluster = sweep._local_cluster(workers)  # as python -m smafmu.sweep makes it
         try:
             with tempfile.TemporaryDirectory() as d:
                 # warm-up: every worker loads the systems (its per-process cache)
                 sweep.run(spec, out=Path(d) / "warm", client=client, trials=2 * workers * a.chunk,
                           progress=False, report=False)
-                walls = []
+                walls, wcpu, ccpu = [], [], []
                 for r in range(a.repeat):
                     out = Path(d) / f"r{r}"
+                    w0 = sum(client.run(time.process_time).values())
+                    c0 = time.process_time()
                     sweep.run(spec, out=out, client=client, progress=False, report=False)
+                    ccpu.append(time.process_time() - c0)
+                    wcpu.append(sum(client.run(time.process_time).values()) - w0)
                     walls.append(json.loads((out / "manifest.json").read_text())["sessions"][-1]["wall_s"])
                 wall = min(walls)
         finally:
@@ -90,6 +95,10 @@ def main() -> None:
             cluster.close()
         rate = n / wall
         figures[f"w{workers}_s"] = wall
+        figures[f"w{workers}_worker_cpu_per_trial_s"] = min(wcpu) / n
+        figures[f"w{workers}_client_cpu_per_trial_s"] = min(ccpu) / n
+        print(f"  CPU per trial: workers {1e3 * min(wcpu) / n:.2f} ms (serial {1e3 * c_cpu:.2f} ms), "
+              f"client and scheduler {1e3 * min(ccpu) / n:.2f} ms")
         print(f"{workers} worker(s): {n} trials in {wall:.3f} s (best of {a.repeat}, "
               f"runs {', '.join(f'{x:.2f}' for x in walls)}): {rate:.2f} trials/s, "
               f"{rate / workers:.2f} per worker = {100 * rate / workers * c:.1f} % of the single-process master")

@@ -6,6 +6,7 @@ the master's message."""
 
 import csv
 import subprocess
+import sys
 import threading
 
 import numpy as np
@@ -162,3 +163,11 @@ def test_run_experiment_gives_the_files_metrics():
         e.run("PID")
     with pytest.raises(ValueError, match="name the run"):
         e.run()
+
+
+def test_the_package_type_checks():
+    """The stub (smafmu/_native.pyi) and the package's sources agree under mypy."""
+    r = subprocess.run([sys.executable, "-m", "mypy", "smafmu", "--ignore-missing-imports", "--no-incremental"],
+                       cwd=ROOT / "python", capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert (ROOT / "python" / "smafmu" / "py.typed").is_file()

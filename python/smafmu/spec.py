@@ -228,12 +228,12 @@ def load(path: str | Path, dist: str | Path | None = None) -> Spec:
     exps = d.get("experiments")
     if isinstance(exps, str):
         exps = [exps]
-    if not exps or not all(isinstance(e, str) for e in exps):
+    if not exps or not all(isinstance(x, str) for x in exps):
         raise SpecError(f"{where}: experiments = [\"file.toml\", ...] is required")
-    experiments = tuple((path.parent / e).resolve() for e in exps)
-    for e in experiments:
-        if not e.is_file():
-            raise SpecError(f"{where}: experiments: {e}: no such file")
+    experiments = tuple((path.parent / x).resolve() for x in exps)
+    for ep in experiments:
+        if not ep.is_file():
+            raise SpecError(f"{where}: experiments: {ep}: no such file")
     dist_path = Path(dist).resolve() if dist else None
     if dist_path is None and "dist" in d:
         dist_path = (path.parent / d["dist"]).resolve()
@@ -266,12 +266,12 @@ def load(path: str | Path, dist: str | Path | None = None) -> Spec:
         if name in names or name in ("trial", "controller", "status", "message"):
             raise SpecError(f"{w}: the column name is taken")
         names.add(name)
-        targets = v.get("targets", v.get("target", []))
+        targets: Any = v.get("targets", v.get("target", []))
         if isinstance(targets, str):
             targets = [targets]
         if "target" in v and "targets" in v:
             raise SpecError(f"{w}: give target or targets, not both")
-        if not all(isinstance(t, str) and "." in t for t in targets):
+        if not isinstance(targets, list) or not all(isinstance(t, str) and "." in t for t in targets):
             raise SpecError(f"{w}: targets are \"component.variable\" patterns")
         kinds = [k for k in DISTRIBUTIONS if k in v]
         if len(kinds) != 1:
@@ -338,9 +338,9 @@ def load(path: str | Path, dist: str | Path | None = None) -> Spec:
         vary.append(
             Vary(name, tuple(targets), kind, params, unit, weights, labels, tuple(with_))
         )
-    metrics = None
+    metrics: tuple[MetricCol, ...] | None = None
     if "metric" in d:
-        metrics = []
+        mlist: list[MetricCol] = []
         cols: set[str] = set()
         for i, m in enumerate(d["metric"]):
             w = f"{where}: metric[{i}]"
@@ -352,14 +352,16 @@ def load(path: str | Path, dist: str | Path | None = None) -> Spec:
             if not isinstance(m.get("name"), str):
                 raise SpecError(f"{w}: name = \"the experiment file's metric row\" is required")
             col = m.get("column", m["name"])
+            if not isinstance(col, str):
+                raise SpecError(f"{w}: column is a string")
             if col in cols or col in names or col in ("trial", "controller", "status", "message"):
                 raise SpecError(f"{w}: column \"{col}\" is taken")
             cols.add(col)
             better = m.get("better", "lower")
             if better not in ("lower", "higher", "none"):
                 raise SpecError(f"{w}: better = \"lower\", \"higher\" or \"none\"")
-            metrics.append(MetricCol(col, m["name"], m.get("experiment"), better))
-        metrics = tuple(metrics)
+            mlist.append(MetricCol(col, m["name"], m.get("experiment"), better))
+        metrics = tuple(mlist)
     grid = 1
     for v in vary:
         if v.kind == "grid":

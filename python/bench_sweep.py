@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import statistics
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -36,7 +36,14 @@ def main() -> None:
     ap.add_argument("--chunk", type=int, default=10)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", type=Path, help="also write the figures here")
+    ap.add_argument("--quiet-load", type=float, default=None,
+                    help="first wait (up to 10 min) until the 1-minute load average is below this")
     a = ap.parse_args()
+    if a.quiet_load is not None:
+        t_end = time.time() + 600
+        while os.getloadavg()[0] > a.quiet_load and time.time() < t_end:
+            time.sleep(5)
+        print(f"load average {os.getloadavg()[0]:.2f}")
     spec = sweep.load(a.spec).with_trials(a.trials)
     import dataclasses
 
@@ -103,7 +110,13 @@ def main() -> None:
               f"runs {', '.join(f'{x:.2f}' for x in walls)}): {rate:.2f} trials/s, "
               f"{rate / workers:.2f} per worker = {100 * rate / workers * c:.1f} % of the single-process master")
     s = figures["w1_s"] / figures["w2_s"]
-    print(f"2 workers / 1 worker: {s:.2f}x")
+    print(f"2 workers / 1 worker: {s:.2f}x (wall; the load average was {os.getloadavg()[0]:.2f})")
+    # what the wall times show only on an otherwise idle machine: the CPU the sweep spends
+    wc, cc = figures["w2_worker_cpu_per_trial_s"], figures["w2_client_cpu_per_trial_s"]
+    figures["cpu_efficiency_per_worker"] = c_cpu / wc
+    figures["cpu_speedup_2_on_2_cores"] = 2 * c_cpu / (wc + cc)
+    print(f"from CPU time: a worker spends {100 * wc / c_cpu:.1f} % of the single-process master's CPU per trial; "
+          f"2 workers and the client on 2 idle cores: {2 * c_cpu / (wc + cc):.2f}x the single-process master")
     chunks = math.ceil(n / a.chunk)
     # per-chunk overhead of a worker beyond its trials (scheduling, transfer, the client)
     o = max(0.0, figures["w1_s"] / chunks - a.chunk * c)

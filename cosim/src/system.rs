@@ -194,7 +194,8 @@ impl System {
     }
 
     /// One FMU as a system: one component, named after the file (`SmaFingerPlant.fmu`
-    /// gives `SmaFingerPlant`), no connections, the FMU's DefaultExperiment.
+    /// gives `SmaFingerPlant`; a `.` or `*` in the name becomes `_`, so that
+    /// `component.variable` can name it), no connections, the FMU's DefaultExperiment.
     pub fn single_fmu(path: &Path) -> Result<System, String> {
         if !path.is_file() {
             return Err(format!("{}: no such FMU", path.display()));
@@ -203,7 +204,8 @@ impl System {
         let name = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_else(|| md.model_name.clone());
+            .unwrap_or_else(|| md.model_name.clone())
+            .replace(['.', '*'], "_");
         let de = md.default_experiment.as_ref();
         Ok(System {
             name: name.clone(),

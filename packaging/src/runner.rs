@@ -185,10 +185,17 @@ pub fn trial_spec(exp: &Experiment, run_start: &[StartValue], extra: &[StartValu
     spec_of(exp, &start)
 }
 
-fn run_one(sys: &System, exp: &Experiment, label: &str, mut spec: RunSpec) -> Result<Run, String> {
+/// One run; the FMUs are unpacked below `work` (inside the output folder).
+fn run_one(
+    sys: &System,
+    exp: &Experiment,
+    label: &str,
+    mut spec: RunSpec,
+    work: &Path,
+) -> Result<Run, String> {
     let t0 = Instant::now();
     spec.record = record_list(sys, &spec.record)?;
-    spec.work = Some(sys.root.parent().unwrap_or(&sys.root).to_path_buf());
+    spec.work = Some(work.to_path_buf());
     let results =
         simulate(sys, &spec).map_err(|e| format!("{} ({label}): {e}", exp.path.display()))?;
     let rows = metric_rows(exp, &results)?;
@@ -215,6 +222,7 @@ fn identification(
     duration: f64,
     ts: f64,
     nominal: [f64; 5],
+    work: &Path,
 ) -> Result<(Run, String), String> {
     let n = (duration / ts).round() as usize;
     let u: Vec<f64> = (0..=n).map(|k| excitation(p, k, ts)).collect();
@@ -229,7 +237,7 @@ fn identification(
     .to_vec();
     spec.record
         .extend(["plant.current", "plant.theta"].map(String::from));
-    let mut run = run_one(sys, exp, &format!("identification P{p}"), spec)?;
+    let mut run = run_one(sys, exp, &format!("identification P{p}"), spec, work)?;
     // like the other runs, with the file's nominal model beside the plant
     let th: Vec<f64> = run
         .results
@@ -270,8 +278,12 @@ fn identification(
     {
         let _ = writeln!(
             s,
-            "| {name} | {given} | {got:.7} | {:+.1e} |",
-            (got - given) / given
+            "| {name} | {given} | {got:.7} | {} |",
+            if given != 0.0 {
+                format!("{:+.1e}", (got - given) / given)
+            } else {
+                format!("{:+.1e} (absolute)", got - given)
+            }
         );
     }
     let poles: Vec<String> = m
@@ -364,7 +376,7 @@ fn run_with(
                     ]
                     .map(String::from),
                 );
-                let mut run = run_one(&sys, &exp, &format!("P{p}"), spec)?;
+                let mut run = run_one(&sys, &exp, &format!("P{p}"), spec, &work.0)?;
                 let th: Vec<f64> = run
                     .results
                     .need("plant.theta")?
@@ -399,7 +411,7 @@ fn run_with(
             }
             extra = crate::report::observer_table(&table);
             if let Some((p, duration)) = identify {
-                let (run, text) = identification(&sys, &exp, p, duration, ts, nominal)?;
+                let (run, text) = identification(&sys, &exp, p, duration, ts, nominal, &work.0)?;
                 runs.push(run);
                 bar.inc(1);
                 extra.push_str(&text);
@@ -407,7 +419,7 @@ fn run_with(
         } else {
             for (i, (label, _, _)) in exp.runs.iter().enumerate() {
                 let spec = spec_of(&exp, &run_start(&sys, &exp, i)?);
-                runs.push(run_one(&sys, &exp, label, spec)?);
+                runs.push(run_one(&sys, &exp, label, spec, &work.0)?);
                 bar.inc(1);
             }
         }

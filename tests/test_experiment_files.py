@@ -193,3 +193,41 @@ def test_a_mistake_is_refused_with_its_line_and_field(tmp_path, what, old, new, 
     else:
         assert re.search(r"line \d+", err), (what, err)
     assert not (tmp_path / "out").exists(), what
+
+
+WILDCARD = """
+id = "wild"
+title = "start values by pattern"
+system = "SmaHand.ssp"
+duration = "0.5 s"
+record = ["plant_*.T_wire"]
+
+[start]
+"plant_*.Ta" = "25 degC"
+"""
+
+
+def test_a_start_pattern_sets_every_variable_it_matches(tmp_path):
+    (tmp_path / "wild.toml").write_text(WILDCARD)
+    r = smafmu_run(tmp_path, "wild.toml", "--out", "out", "--no-plots")
+    assert r.returncode == 0, r.stderr
+    (csv_file,) = (tmp_path / "out").glob("*.csv")
+    c = read_csv(csv_file)
+    temps = [k for k in c if k.endswith(".T_wire")]
+    assert len(temps) == 5, temps
+    for k in temps:
+        assert c[k][0] == pytest.approx(25 + 273.15, abs=1e-12), k
+    assert "start plant_*.Ta: `25 degC`" in (tmp_path / "out" / "REPORT.md").read_text()
+
+
+@pytest.mark.parametrize("key,message", [
+    ('"plant_*.theta" = 0.1', r'"plant_[a-z]+\.theta" is an output'),
+    ('"plnt_*.h" = 120.0', r'"plnt_\*\.h" matches no variable of the system'),
+    ('"plant_*.n_sub" = 2.5', r'2\.5 is not an integer: "plant_[a-z]+\.n_sub" is an Integer'),
+])
+def test_a_start_pattern_is_checked_for_each_variable_it_matches(tmp_path, key, message):
+    (tmp_path / "wild.toml").write_text(WILDCARD.replace('"plant_*.Ta" = "25 degC"', key))
+    r = smafmu_run(tmp_path, "wild.toml", "--out", "out")
+    assert r.returncode != 0 and re.search(message, r.stderr), r.stderr
+    assert re.search(r"line \d+, field start\.", r.stderr), r.stderr
+    assert not (tmp_path / "out").exists()

@@ -788,9 +788,44 @@ impl Targets {
         v.real.as_ref().and_then(|r| r.unit.as_deref())
     }
 
-    /// A value given before initialization: a parameter or an input, of its type.
-    fn start(&self, target: &str, value: &Value) -> Result<(), String> {
-        let v = self.var(target)?;
+    /// The variables a name or `*` pattern names, with their full names.
+    fn matches(
+        &self,
+        pattern: &str,
+    ) -> Result<Vec<(String, &model_description::xml::ScalarVariable)>, String> {
+        if !pattern.contains('*') {
+            return Ok(vec![(pattern.to_owned(), self.var(pattern)?)]);
+        }
+        let mut out = Vec::new();
+        for (c, _, vars) in &self.comps {
+            for v in vars {
+                let full = format!("{c}.{}", v.name);
+                if cosim::master::glob(pattern, &full) {
+                    out.push((full, v));
+                }
+            }
+        }
+        if out.is_empty() {
+            return Err(format!("\"{pattern}\" matches no variable of the system"));
+        }
+        Ok(out)
+    }
+
+    /// A value given before initialization (a name or a `*` pattern): every variable it
+    /// names is a parameter or an input, of the value's type.
+    fn start(&self, pattern: &str, value: &Value) -> Result<(), String> {
+        for (target, v) in self.matches(pattern)? {
+            self.start_one(&target, v, value)?;
+        }
+        Ok(())
+    }
+
+    fn start_one(
+        &self,
+        target: &str,
+        v: &model_description::xml::ScalarVariable,
+        value: &Value,
+    ) -> Result<(), String> {
         let causality = v.causality.as_deref().unwrap_or("local");
         if !matches!(causality, "parameter" | "input") {
             return Err(format!(

@@ -131,8 +131,16 @@ impl Events {
         if self.len < Self::CAPACITY {
             self.buf[self.len] = e;
             self.len += 1;
-        } else {
-            self.dropped += 1;
+            return;
+        }
+        self.dropped += 1;
+        // A full record still keeps a warning: the latest plain event makes room for it
+        // (the order by time stays), so only a step with more warnings than room loses one.
+        if e.warning {
+            if let Some(i) = self.buf.iter().rposition(|x| !x.warning) {
+                self.buf.copy_within(i + 1.., i);
+                self.buf[Self::CAPACITY - 1] = e;
+            }
         }
     }
     /// Record `what` at time `t` with one number. No-op unless enabled.
@@ -147,7 +155,8 @@ impl Events {
             });
         }
     }
-    /// Record a warning: always kept, and the step returns fmi2Warning.
+    /// Record a warning: kept even when the record is full (a plain event makes room),
+    /// and the step returns fmi2Warning.
     #[inline]
     pub fn warn(&mut self, t: f64, what: &'static str, value: f64) {
         self.warnings += 1;
@@ -247,5 +256,41 @@ pub trait Model: Copy + Default + Send + 'static {
         } else {
             Ok(())
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Events;
+
+    #[test]
+    fn a_warning_is_kept_when_the_record_is_full_of_events() {
+        let mut ev = Events::new();
+        ev.set_enabled(true);
+        for k in 0..Events::CAPACITY + 5 {
+            ev.push(k as f64, "switch", 0.0);
+        }
+        ev.warn(100.0, "hot", 1.0);
+        ev.push(101.0, "late", 0.0);
+        assert_eq!(ev.warnings(), 1);
+        let (kept, dropped) = ev.drain();
+        let kept: Vec<_> = kept.collect();
+        assert_eq!(kept.len(), Events::CAPACITY);
+        assert_eq!(dropped, 7);
+        let last = kept.last().unwrap();
+        assert!(last.warning && last.what == "hot" && last.t == 100.0);
+        // the kept entries are still in the order they happened
+        assert!(kept.windows(2).all(|w| w[0].t < w[1].t));
+    }
+
+    #[test]
+    fn warnings_beyond_the_room_are_counted() {
+        let mut ev = Events::new();
+        for k in 0..Events::CAPACITY + 3 {
+            ev.warn(k as f64, "hot", 0.0);
+        }
+        let (kept, dropped) = ev.drain();
+        assert_eq!(kept.filter(|e| e.warning).count(), Events::CAPACITY);
+        assert_eq!(dropped, 3);
     }
 }

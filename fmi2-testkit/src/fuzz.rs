@@ -804,7 +804,8 @@ pub unsafe fn drive(
 }
 
 /// Heap allocations counted by `allocs` over `n` master rounds of fmi2SetReal (inputs),
-/// fmi2DoStep and fmi2GetReal (outputs) on an initialized instance.
+/// fmi2DoStep and fmi2GetReal (outputs) on an initialized instance, and the number of
+/// steps that returned fmi2Warning (so a test can show its path logged warnings).
 ///
 /// # Safety
 /// `api` must be the exported functions of one FMU; `inputs(k)` must have `in_vrs.len()` values.
@@ -815,8 +816,9 @@ pub unsafe fn step_path_allocations(
     out_vrs: &[u32],
     n: usize,
     allocs: impl Fn() -> usize,
-) -> usize {
+) -> (usize, usize) {
     let (c, _cb) = ready(api, "noalloc", &[]);
+    let mut warnings = 0;
     let values: Vec<Vec<f64>> = (0..n).map(&inputs).collect();
     let mut out = vec![0.0; out_vrs.len()];
     let before = allocs();
@@ -825,7 +827,9 @@ pub unsafe fn step_path_allocations(
             (api.set_real)(c, in_vrs.as_ptr(), in_vrs.len(), u.as_ptr()),
             OK
         );
-        assert!((api.do_step)(c, k as f64 * 0.005, 0.005, 1) <= WARNING);
+        let status = (api.do_step)(c, k as f64 * 0.005, 0.005, 1);
+        assert!(status <= WARNING);
+        warnings += (status == WARNING) as usize;
         assert_eq!(
             (api.get_real)(c, out_vrs.as_ptr(), out_vrs.len(), out.as_mut_ptr()),
             OK
@@ -834,7 +838,7 @@ pub unsafe fn step_path_allocations(
     let n_allocs = allocs() - before;
     assert!(out.iter().all(|v| v.is_finite()));
     (api.free_instance)(c);
-    n_allocs
+    (n_allocs, warnings)
 }
 
 /// Run `f(i)` for i in 0..n one after another and on n threads at once; assert the

@@ -14,7 +14,7 @@ fn step_path_does_not_allocate() {
     let api = fmi2_testkit::api!(fmu_controller);
     let inputs = |k: usize| vec![0.001 * k as f64, 0.2, 0.0];
     // SAFETY: the controller's own exported functions; three inputs as declared.
-    let n = unsafe {
+    let (n, _) = unsafe {
         fmi2_testkit::fuzz::step_path_allocations(
             &api,
             &vrs(VARIABLES, &["theta_meas", "theta_ref", "dtheta_ref"]),

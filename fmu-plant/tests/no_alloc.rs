@@ -27,7 +27,7 @@ fn step_path_does_not_allocate() {
         ]
     };
     // SAFETY: the plant's own exported functions; three inputs as declared.
-    let n = unsafe {
+    let (n, warnings) = unsafe {
         fmi2_testkit::fuzz::step_path_allocations(
             &api,
             &vrs(
@@ -44,6 +44,11 @@ fn step_path_does_not_allocate() {
         )
     };
     assert_eq!(n, 0, "{n} heap allocations in 2000 steps");
+    // 0.3 A passes T_limit and clips nothing: each heating phase gives one warning
+    assert!(
+        warnings >= 2,
+        "{warnings} steps with warnings: the path must log some"
+    );
     let probe = ALLOC.count();
     drop(std::hint::black_box(vec![1u8; 16]));
     assert!(

@@ -112,6 +112,32 @@ def test_serial_and_distributed_give_the_same_table(tmp_path, client):
         assert (tmp_path / "dask" / f).is_file(), f
 
 
+def test_a_resume_at_another_trial_count_reads_each_trial_once(tmp_path):
+    # 9 trials in chunks of 2 end with the chunk 8-9; 12 trials need 8-10 instead, and
+    # both are in the folder afterwards: the table is that of the 12 trials' own chunks
+    spec = grasp_spec(tmp_path, trials=9, chunk=2)
+    out = tmp_path / "out"
+    nine = sweep.run(spec, out=out, workers=0, progress=False, report=False)
+    twelve = sweep.run(spec, out=out, workers=0, trials=12, progress=False, report=False)
+    assert twelve.reused == 4 and twelve.computed == 2
+    assert {"00000008-00000009", "00000008-00000010"} <= set(sweep.read_manifest(out)["chunks"])
+    keys = [(r["trial"], r["controller"]) for r in twelve.table.to_pylist()]
+    assert keys == [(t, c) for t in range(12) for c in ("ANFTSMC", "ESMC")]
+    assert twelve.table.slice(0, 18).equals(nine.table)
+    # the stored table follows the last session; back to 9 trials, the 8-9 chunk is read again
+    again = sweep.run(spec, out=out, workers=0, progress=False, report=False)
+    assert again.computed == 0 and again.table.equals(nine.table)
+    # a trial re-run alone is compared with the rows of its own spec only
+    other = tmp_path / "other.toml"
+    other.write_text(spec.read_text().replace("seed = 7", "seed = 8"))
+    r = subprocess.run([sys.executable, "-m", "smafmu.sweep", str(other), "--only-trial", "1", "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 1 and "holds the rows of another spec" in r.stderr, r.stderr
+    r = subprocess.run([sys.executable, "-m", "smafmu.sweep", str(spec), "--only-trial", "8", "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and r.stderr.count("identical to the stored row") == 2, r.stderr
+
+
 def test_a_killed_worker_costs_a_retry_and_every_trial_appears_once(tmp_path):
     from distributed import Client, LocalCluster
 
@@ -242,6 +268,20 @@ def test_exp_f_success_rate_is_reproducible_from_its_seed(tmp_path, client):
     assert r.returncode == 0, r.stderr
     assert r.stderr.count("identical to the stored row") == 2
     assert json.loads(r.stdout.splitlines()[0])["trial"] == 7
+
+
+def test_a_system_that_cannot_travel_to_the_workers_is_refused(tmp_path):
+    import zipfile
+
+    folder = tmp_path / "hand"
+    zipfile.ZipFile(DIST / "SmaHand.ssp").extractall(folder)
+    exp = tmp_path / "grasp.toml"
+    exp.write_text(GRASP.read_text().replace('system = "SmaHand.ssp"', f'system = "{folder}"'))
+    spec = grasp_spec(tmp_path, 2, 1).read_text().replace(str(GRASP), str(exp))
+    p = tmp_path / "folder.toml"
+    p.write_text(spec)
+    with pytest.raises(SpecError, match="cannot be shipped to the workers"):
+        sweep.plan(sweep.load(p))
 
 
 def test_exp_g_spec_resolves_its_metrics(tmp_path):

@@ -68,6 +68,13 @@ def _bundle(spec: Spec, dist: Path) -> dict[str, Any]:
     for p in spec.experiments:
         e = _native.Experiment(p, dist=dist)
         sys_path = Path(e.system)
+        # the system travels to the workers as one file's bytes: an .ssd or a folder
+        # would arrive without the FMUs it names
+        if sys_path.suffix.lower() not in (".ssp", ".fmu") or not sys_path.is_file():
+            raise SpecError(
+                f"{p}: system {sys_path}: a sweep runs an .ssp archive or a single .fmu "
+                "(an .ssd file or a folder cannot be shipped to the workers); pack it as an .ssp"
+            )
         data = sys_path.read_bytes()
         digest = hashlib.sha256(data).hexdigest()[:16]
         sname = f"{digest}-{sys_path.name}"
@@ -445,22 +452,31 @@ def read_manifest(out: str | Path) -> dict[str, Any]:
 
 
 def read_table(out: str | Path, p: Plan | None = None, trials: int | None = None):
-    """The table of a sweep's output folder: its chunks (those of trials < `trials`),
-    rows sorted by trial and controller."""
+    """The table of a sweep's output folder for `trials` trials (default: those of its
+    last session): the chunks of that plan only, so that the chunks an earlier session
+    cut at another trial count (8-9 beside 8-12) are not read twice; rows sorted by trial
+    and controller."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     out = Path(out)
     d = read_manifest(out)
     n = trials if trials is not None else d.get("trials")
-    parts = []
-    for name, c in sorted(d["chunks"].items(), key=lambda kv: kv[1]["trials"][0]):
-        a, b = c["trials"]
-        if n is not None and b > n:
+    size = d.get("chunk")
+    if not isinstance(n, int) or not isinstance(size, int) or size < 1:
+        raise SweepError(f"{out}: its manifest gives no trial count and chunk size")
+    parts, missing = [], []
+    for a in range(0, n, size):
+        name = _chunk_name(a, min(a + size, n))
+        c = d["chunks"].get(name)
+        if c is None or not (out / c["file"]).is_file():
+            missing.append(name)
             continue
         parts.append(pq.read_table(out / c["file"]))
-    if not parts:
-        raise SweepError(f"{out}: no chunks")
+    if missing:
+        raise SweepError(
+            f"{out}: {len(missing)} chunks of the {n} trials are missing ({missing[0]}...): run the sweep to compute them"
+        )
     t = pa.concat_tables(parts)
     order = {c: i for i, c in enumerate(p.controllers)} if p else {}
     ctrl = t.column("controller").to_pylist()
@@ -762,6 +778,14 @@ def _only_trial(spec: Spec, a: argparse.Namespace) -> int:
     out = a.out or Path("results") / spec.name
     stored = {}
     if (out / "manifest.json").exists():
+        key = read_manifest(out).get("key")
+        own, _ = plan(spec, a.dist)
+        if key != own.key:
+            raise SweepError(
+                f"{out} holds the rows of another spec, seed or set of files (manifest key {str(key)[:12]}, "
+                f"this spec {own.key[:12]}): there is nothing to compare trial {a.only_trial} with; "
+                "give the --out of this spec's sweep"
+            )
         t = read_table(out)
         for r in t.to_pylist():
             if r["trial"] == a.only_trial:

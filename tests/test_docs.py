@@ -94,3 +94,49 @@ def test_the_fmu_documentation_is_the_reference_with_an_example(path):
 def test_every_fmu_has_an_example_file():
     examples = {p.stem for p in (ROOT / "packaging" / "experiments" / "examples").glob("*.toml")}
     assert {p.stem for p in ALL_FMUS} <= examples
+
+
+def fmpy_snippet(example):
+    """The FMPy code in an example file's comments ("The same in FMPy:"), or None."""
+    lines = example.read_text().splitlines()
+    if "# The same in FMPy:" not in lines:
+        return None
+    code = []
+    for line in lines[lines.index("# The same in FMPy:") + 1:]:
+        if not line.startswith("#   "):
+            break
+        code.append(line[4:])
+    return "\n".join(code)
+
+
+SNIPPETS = [p for p in sorted((ROOT / "packaging" / "experiments" / "examples").glob("*.toml")) if fmpy_snippet(p)]
+
+
+@pytest.mark.parametrize("example", SNIPPETS, ids=[p.stem for p in SNIPPETS])
+def test_the_fmpy_code_of_an_example_gives_its_response(example, tmp_path, monkeypatch):
+    """What an FMU page says FMPy does is what `smafmu run` on the example computes."""
+    import csv
+
+    import numpy as np
+
+    from fmu import DIST
+
+    assert len(SNIPPETS) >= 2
+    out = tmp_path / "out"
+    r = subprocess.run([str(ROOT / "target" / "release" / "smafmu"), "run", str(example), "--dist", str(DIST),
+                        "--out", str(out), "--no-plots"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    (csv_file,) = out.glob("*.csv")
+    with open(csv_file) as f:
+        rows = list(csv.DictReader(f))
+    monkeypatch.chdir(DIST)
+    ns = {}
+    exec(fmpy_snippet(example), ns)
+    res = ns["r"]
+    assert len(res) == len(rows)
+    names = [n for n in res.dtype.names if n != "time"]
+    assert len(names) >= 3
+    for name in names:
+        ours = np.array([float(row[f"{example.stem}.{name}"]) for row in rows])
+        worst = np.max(np.abs(res[name] - ours))
+        assert worst <= 1e-9 * max(1.0, np.max(np.abs(ours))), (name, worst)

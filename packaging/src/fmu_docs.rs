@@ -181,12 +181,16 @@ fn esc(s: &str) -> String {
 pub fn body(model: &str, sections: &[&str], example: Option<&str>) -> Result<String, String> {
     let mut html = markdown_to_html(&reference_markdown(sections)?);
     if let Some(toml) = example {
+        let fmpy = if toml.contains("In FMPy") || toml.contains("in FMPy") {
+            " Comments in the file say how to do the same with FMPy."
+        } else {
+            ""
+        };
         html.push_str(&format!(
             "<h2 id=\"example\">Example and expected response</h2>\n\
              <p>The figure is this FMU's response to the experiment file below, computed when the FMU was \
              packaged by running it (the file is <code>packaging/experiments/examples/{model}.toml</code> of \
-             the project; <code>smafmu run</code> on it gives the same figure and its CSV). Comments in the \
-             file say how to do the same with FMPy.</p>\n\
+             the project; <code>smafmu run</code> on it gives the same figure and its CSV).{fmpy}</p>\n\
              <p><img src=\"response.png\" alt=\"expected response of {model}\" style=\"max-width:100%\"></p>\n\
              <pre>{}</pre>\n",
             esc(toml)

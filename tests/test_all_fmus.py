@@ -5,19 +5,29 @@ set: every variable reads back bit for bit, and the two instances then step alik
 
 import hashlib
 import random
+import re
 import struct
 import zipfile
 
 import pytest
 from fmpy.validation import validate_fmu
 
-from fmu import ALL_FMUS, Fmu
+from fmu import ALL_FMUS, ROOT, Fmu
 
 IDS = [p.stem for p in ALL_FMUS]
 
 
 def test_the_project_ships_its_fmus():
-    assert {"SmaFingerPlant", "AnftsmcController"} <= set(IDS)
+    # every crate of packaging's FMU list, so that an FMU missing from dist/ cannot
+    # leave the tests below parametrized over fewer FMUs without failing here
+    package = (ROOT / "packaging" / "src" / "package.rs").read_text()
+    block = package[package.index("pub const FMUS"):]
+    crates = re.findall(r'\(\s*"(fmu-[a-z-]+)",', block[:block.index("];")])
+    assert len(crates) >= 5, crates
+    ids = {crate: re.search(r'model_identifier: "(\w+)"', (ROOT / crate / "src" / "lib.rs").read_text())
+           for crate in crates}
+    assert all(ids.values()), ids
+    assert {m.group(1) for m in ids.values()} == set(IDS) - {"HandMechanics"}  # HandMechanics: tests/foreign
 
 
 @pytest.mark.parametrize("path", ALL_FMUS, ids=IDS)

@@ -5,10 +5,17 @@
 # results/REPORT.md). Every .fmu carries linux64 (glibc 2.17), win64 and darwin64 binaries;
 # the tools for those come from packaging/setup-cross.sh (Debian packages, rustup targets,
 # the ziglang wheel, cargo-zigbuild). `--host-only`: only this machine's platform, no
-# set-up. Needs the Rust toolchain and Python 3.11 (.venv holds FMPy, PythonFMU for the
-# foreign hand model of SmaWireHand.ssp, and what the parameter studies use).
+# set-up (the only option). Needs the Rust toolchain and Python 3.11 (.venv holds FMPy,
+# PythonFMU for the foreign hand model of SmaWireHand.ssp, and what the parameter studies
+# use). For other folders or single sets, run `smafmu all --help` / `smafmu run --help`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+for arg in "$@"; do
+  if [ "$arg" != "--host-only" ]; then
+    echo "packaging/main.sh: unknown option $arg (the only option is --host-only)" >&2
+    exit 2
+  fi
+done
 source tests/venv.sh
 case " $* " in
   *" --host-only "*) ;;

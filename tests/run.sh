@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# Every test of the project, from a fresh clone: formatting and lints, packaging of both
-# FMUs and the SSP, the Rust unit/property/fuzz/concurrency tests, then the FMPy, libcosim
-# and conformance tests on the packaged files, the static checks of every platform's
-# binaries and the win64 runs under Wine, the Python package and its parameter studies on
-# Dask, and the conformance table.
+# Every test of the project, from a fresh clone: formatting and lints, the cross-build
+# tools and Wine (packaging/setup-cross.sh --wine), the PythonFMU hand model, packaging of
+# every FMU (linux64, win64, darwin64) and SSP system into dist/, the Python package, the
+# Rust unit/property/fuzz/concurrency/no-allocation tests, then the pytest suite on the
+# packaged files (FMPy, libcosim, PythonFMU, conformance, documentation, experiment files,
+# the static checks of every platform's binaries and the win64 runs under Wine, the Python
+# package and its parameter studies on Dask), and the conformance table.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source tests/venv.sh

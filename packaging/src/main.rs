@@ -37,7 +37,7 @@ enum Cmd {
     },
     /// Co-simulate a system file (.ssp) with the general master and write a CSV.
     Simulate {
-        /// The system: an .ssp archive, a folder with SystemStructure.ssd, or an .ssd file.
+        /// The system: an .ssp archive, a folder with SystemStructure.ssd, an .ssd file, or one .fmu.
         system: PathBuf,
         /// End time in s (default: the system's DefaultExperiment stopTime).
         #[arg(long)]

@@ -235,8 +235,9 @@ pub fn index(out: &Path, sets: &[&str]) -> Result<(), String> {
         let _ = writeln!(s, "- [{set}]({set}/REPORT.md)");
     }
     s.push_str(
-        "\nParameter studies, written by `python -m smafmu.sweep` (docs/parameter-studies.md; \
-         `bash packaging/main.sh` runs Exp. f):\n\n\
+        "\nParameter studies, written by `python -m smafmu.sweep` (docs/parameter-studies.md). \
+         `bash packaging/main.sh` runs Exp. f after the sets above; the link is dead when only \
+         `smafmu all` or `smafmu run` ran:\n\n\
          - [exp_f: the grasp study, 50 trials, both controllers](exp_f/REPORT.md)\n",
     );
     s.push('\n');

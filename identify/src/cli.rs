@@ -196,12 +196,13 @@ pub fn calibrate(
     for p in &cal.parameters {
         let _ = writeln!(
             s,
-            "  {:<10} {:>14.6} ± {:<10.3e} {:<10} (roughness ± {:.1e}; start {}, bounds [{}, {}]{})",
+            "  {:<10} {:>14.6} ± {:<10.3e} {:<10} (roughness ± {:.1e}, together ± {:.1e}; start {}, bounds [{}, {}]{})",
             p.name,
             p.value,
             p.std_error,
             p.unit,
             p.roughness_error,
+            p.total_error,
             p.start,
             p.lower,
             p.upper,

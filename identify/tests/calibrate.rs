@@ -114,6 +114,14 @@ fn with_encoder_noise_the_reported_two_sigma_covers_the_truth() {
             inside[i]
         );
         assert!(rms[i] < 1.41, "{name}: RMS of the errors {} se", rms[i]);
+        // The criterion, 95 % of 20 draws, on the whole reported uncertainty
+        // (standard error and roughness together, `total_error`): at the seeds 1-20 the
+        // standard error alone covers h in 18, which the binomial above expects often.
+        assert!(
+            inside_total[i] >= 19,
+            "{name} within 2 x its total error in {} of 20 draws",
+            inside_total[i]
+        );
     }
 }
 

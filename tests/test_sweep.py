@@ -136,6 +136,43 @@ def test_a_resume_at_another_trial_count_reads_each_trial_once(tmp_path):
     r = subprocess.run([sys.executable, "-m", "smafmu.sweep", str(spec), "--only-trial", "8", "--out", str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 0 and r.stderr.count("identical to the stored row") == 2, r.stderr
+    # a folder with chunks missing (an interrupted sweep) still compares the trials it has
+    (out / "chunks" / "00000000-00000002.parquet").unlink()
+    r = subprocess.run([sys.executable, "-m", "smafmu.sweep", str(spec), "--only-trial", "3", "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and r.stderr.count("identical to the stored row") == 2, r.stderr
+    r = subprocess.run([sys.executable, "-m", "smafmu.sweep", str(spec), "--only-trial", "1", "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and "holds no chunk with trial 1" in r.stderr, r.stderr
+    assert json.loads(r.stdout.splitlines()[0])["trial"] == 1
+
+
+def test_a_sweep_of_a_single_fmu(tmp_path):
+    # the component of a single-FMU system is named after the file: the bundle keeps the name
+    p = tmp_path / "plant_h.toml"
+    p.write_text(f"""
+name = "plant_h"
+experiments = ["{ROOT / 'packaging' / 'experiments' / 'examples' / 'SmaFingerPlant.toml'}"]
+dist = "{DIST}"
+trials = 3
+seed = 3
+chunk = 2
+
+[[vary]]
+name = "h"
+targets = ["SmaFingerPlant.h"]
+uniform = [100.0, 200.0]
+
+[[metric]]
+column = "T_max_degC"
+name = "hottest wire"
+""")
+    got = sweep.run(p, out=tmp_path / "out", workers=0, progress=False, report=False)
+    rows = got.table.to_pylist()
+    assert [r["status"] for r in rows] == ["ok"] * 3, rows
+    # stiller air, hotter wire: the draw reaches the FMU
+    by_h = sorted(rows, key=lambda r: r["h"])
+    assert by_h[0]["T_max_degC"] > by_h[-1]["T_max_degC"] > 40, by_h
 
 
 def test_a_killed_worker_costs_a_retry_and_every_trial_appears_once(tmp_path):

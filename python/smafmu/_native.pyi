@@ -64,7 +64,7 @@ class SimulationError(RuntimeError):
     """The master or an FMU refused: the message says what and where."""
 
 class System:
-    """A system (.ssp, folder with SystemStructure.ssd, or .ssd) loaded once for many runs."""
+    """A system (.ssp, folder with SystemStructure.ssd, .ssd, or one .fmu) loaded once for many runs."""
 
     def __init__(self, path: StrPath, *, work: StrPath | None = None) -> None: ...
     @overload

@@ -77,7 +77,9 @@ def _bundle(spec: Spec, dist: Path) -> dict[str, Any]:
             )
         data = sys_path.read_bytes()
         digest = hashlib.sha256(data).hexdigest()[:16]
-        sname = f"{digest}-{sys_path.name}"
+        # the file keeps its name (a single .fmu names its component after it); the
+        # digest is its folder
+        sname = f"{digest}/{sys_path.name}"
         systems[sname] = data
         exps.append({"name": p.name, "text": p.read_bytes(), "system": sname})
     files: dict[str, bytes] = {f"experiment {i} {x['name']}": x["text"] for i, x in enumerate(exps)}
@@ -772,24 +774,39 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+def _stored_rows(out: Path, trial: int) -> tuple[dict[str, dict[str, Any]], str]:
+    """The rows of `trial` in a sweep's folder, by controller: from the chunk that holds it
+    (the last written, if chunks of several trial counts hold it), and where they are."""
+    import pyarrow.parquet as pq
+
+    d = read_manifest(out)
+    holding = [c for c in d["log"] if c["trials"][0] <= trial < c["trials"][1] and (out / c["file"]).is_file()]
+    if not holding:
+        return {}, ""
+    c = holding[-1]
+    rows = [r for r in pq.read_table(out / c["file"]).to_pylist() if r["trial"] == trial]
+    return {r["controller"]: r for r in rows}, str(out / c["file"])
+
+
 def _only_trial(spec: Spec, a: argparse.Namespace) -> int:
-    res = rerun(spec, a.only_trial, controller=a.controller, dist=a.dist, with_results=a.signals is not None)
-    rows, recs = res if isinstance(res, tuple) else (res, {})
     out = a.out or Path("results") / spec.name
-    stored = {}
+    stored: dict[str, dict[str, Any]] = {}
+    where = ""
     if (out / "manifest.json").exists():
         key = read_manifest(out).get("key")
-        own, _ = plan(spec, a.dist)
-        if key != own.key:
+        dist = Path(a.dist) if a.dist else (spec.dist or Path("dist"))
+        own = _bundle(spec, dist)["key"]
+        if key != own:
             raise SweepError(
                 f"{out} holds the rows of another spec, seed or set of files (manifest key {str(key)[:12]}, "
-                f"this spec {own.key[:12]}): there is nothing to compare trial {a.only_trial} with; "
+                f"this spec {own[:12]}): there is nothing to compare trial {a.only_trial} with; "
                 "give the --out of this spec's sweep"
             )
-        t = read_table(out)
-        for r in t.to_pylist():
-            if r["trial"] == a.only_trial:
-                stored[r["controller"]] = r
+        stored, where = _stored_rows(out, a.only_trial)
+        if not stored:
+            print(f"  {out} holds no chunk with trial {a.only_trial} yet: nothing to compare with", file=sys.stderr)
+    res = rerun(spec, a.only_trial, controller=a.controller, dist=a.dist, with_results=a.signals is not None)
+    rows, recs = res if isinstance(res, tuple) else (res, {})
     same = True
     for r in rows:
         print(json.dumps({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()}))
@@ -800,7 +817,7 @@ def _only_trial(spec: Spec, a: argparse.Namespace) -> int:
                 same = False
                 print(f"  differs from the stored row in {out}: {', '.join(diff)}", file=sys.stderr)
             else:
-                print(f"  identical to the stored row in {out / 'results.parquet'}", file=sys.stderr)
+                print(f"  identical to the stored row in {where}", file=sys.stderr)
     if a.signals is not None:
         import csv
 

@@ -497,7 +497,7 @@ fn path_of(v: &Bound<'_, PyAny>) -> PyResult<PathBuf> {
         .map_err(|_| PyTypeError::new_err("a path (str or os.PathLike)"))
 }
 
-/// A system (.ssp archive, folder with SystemStructure.ssd, or .ssd file) loaded once
+/// A system (.ssp archive, folder with SystemStructure.ssd, .ssd file, or one .fmu) loaded once
 /// for many runs: `System(path).simulate(stop_time, ...)`.
 #[pyclass(module = "smafmu._native", name = "System", frozen)]
 struct PySystem {

@@ -284,13 +284,31 @@ mod tests {
     }
 
     #[test]
-    fn warnings_beyond_the_room_are_counted() {
+    fn warnings_take_the_room_of_events_and_beyond_it_are_counted() {
         let mut ev = Events::new();
-        for k in 0..Events::CAPACITY + 3 {
-            ev.warn(k as f64, "hot", 0.0);
+        ev.set_enabled(true);
+        let plain = Events::CAPACITY - 2;
+        for k in 0..plain {
+            ev.push(k as f64, "switch", 0.0);
+        }
+        ev.warn(100.0, "hot", 0.0);
+        ev.warn(101.0, "hot", 1.0);
+        // more warnings than plain events to evict: every event goes, the later warnings
+        // beyond the room are dropped, the earlier ones kept
+        let extra = plain + 5;
+        for k in 0..extra {
+            ev.warn(200.0 + k as f64, "clipped", k as f64);
         }
         let (kept, dropped) = ev.drain();
-        assert_eq!(kept.filter(|e| e.warning).count(), Events::CAPACITY);
-        assert_eq!(dropped, 3);
+        let kept: Vec<_> = kept.collect();
+        assert_eq!(kept.len(), Events::CAPACITY);
+        assert!(kept.iter().all(|e| e.warning));
+        let times: Vec<f64> = kept.iter().map(|e| e.t).collect();
+        let want: Vec<f64> = [100.0, 101.0]
+            .into_iter()
+            .chain((0..plain).map(|k| 200.0 + k as f64))
+            .collect();
+        assert_eq!(times, want);
+        assert_eq!(dropped as usize, extra);
     }
 }

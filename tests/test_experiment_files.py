@@ -154,6 +154,8 @@ REFUSALS = [
     ("wrong type", 'duration = "40 s"', "duration = true", None, "did not match any variant"),
     ("non-integer Integer", '"plant.h" = 120.0', '"plant.n_sub" = 2.5', 'start."plant.n_sub"', "2.5 is not an integer"),
     ("contradiction", '"plant.h" = 120.0', '"controller.kind" = 1', 'start."controller.kind"', "contradicts `controllers`"),
+    ("contradiction by pattern", '"plant.h" = 120.0', '"control*kind" = 1', 'start."control*kind"',
+     "matches controller.kind, which contradicts `controllers`"),
     ("event off the sample grid", 'every = "8 s"', 'every = "8.0025 s"', 'stimulus "controller.theta_ref"',
      "not a whole number of 5 ms steps"),
     ("unknown metric kind", 'kind = "peak_error"', 'kind = "peak"', 'metric "peak |e| under the load"', 'kind "peak": use'),
@@ -231,3 +233,19 @@ def test_a_start_pattern_is_checked_for_each_variable_it_matches(tmp_path, key, 
     assert r.returncode != 0 and re.search(message, r.stderr), r.stderr
     assert re.search(r"line \d+, field start\.", r.stderr), r.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_the_identification_table_takes_a_zero_coefficient(tmp_path):
+    # a nominal model with a0 = 0: the relative difference is undefined, the absolute one is shown
+    text = (ROOT / "packaging" / "experiments" / "finger" / "exp_a.toml").read_text()
+    old = "nominal = [-3.136569,"
+    assert old in text
+    (tmp_path / "exp_a.toml").write_text(text.replace(old, "nominal = [0.0,"))
+    r = smafmu_run(tmp_path, "exp_a.toml", "--out", "out", "--no-plots")
+    assert r.returncode == 0, r.stderr
+    report = (tmp_path / "out" / "REPORT.md").read_text()
+    row = next(line for line in report.splitlines() if line.startswith("| a0 |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[1] == "0" and cells[3].endswith("(absolute)"), row
+    assert float(cells[3].split()[0]) == pytest.approx(float(cells[2]), rel=0.02), row  # printed to 2 digits
+    assert "inf" not in row.lower() and "nan" not in row.lower(), row

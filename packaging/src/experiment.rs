@@ -923,6 +923,25 @@ impl Targets {
         for (k, v) in &f.start {
             self.start(k, v)
                 .map_err(|e| at(&format!("start.\"{k}\""), k, e))?;
+            // a pattern may name a controller's kind without ending in ".kind"
+            if f.controllers.is_some() {
+                let kinds = self
+                    .comps
+                    .iter()
+                    .filter(|(_, m, _)| m == crate::systems::CONTROLLER);
+                if let Some((c, _, _)) = kinds
+                    .into_iter()
+                    .find(|(c, _, _)| cosim::master::glob(k, &format!("{c}.kind")))
+                {
+                    return Err(at(
+                        &format!("start.\"{k}\""),
+                        k,
+                        format!(
+                            "matches {c}.kind, which contradicts `controllers` (it sets every controller's kind per run)"
+                        ),
+                    ));
+                }
+            }
         }
         for var in &f.variant {
             for (k, v) in &var.start {

@@ -112,6 +112,10 @@ def fmpy_snippet(example):
 SNIPPETS = [p for p in sorted((ROOT / "packaging" / "experiments" / "examples").glob("*.toml")) if fmpy_snippet(p)]
 
 
+def test_the_fmpy_code_of_the_examples_is_found():
+    assert {p.stem for p in SNIPPETS} >= {"SmaFingerPlant", "SmaWireActuator"}
+
+
 @pytest.mark.parametrize("example", SNIPPETS, ids=[p.stem for p in SNIPPETS])
 def test_the_fmpy_code_of_an_example_gives_its_response(example, tmp_path, monkeypatch):
     """What an FMU page says FMPy does is what `smafmu run` on the example computes."""
@@ -121,7 +125,6 @@ def test_the_fmpy_code_of_an_example_gives_its_response(example, tmp_path, monke
 
     from fmu import DIST
 
-    assert len(SNIPPETS) >= 2
     out = tmp_path / "out"
     r = subprocess.run([str(ROOT / "target" / "release" / "smafmu"), "run", str(example), "--dist", str(DIST),
                         "--out", str(out), "--no-plots"], capture_output=True, text=True)

@@ -1,10 +1,11 @@
 //! The co-simulation master: instantiate every component of a system, apply its
 //! parameter bindings and the run's start values, settle the connections in
-//! initialization mode, then step Jacobi (docs/model-reference.md §6): at every t_k all outputs are
-//! read, every input is set from them (and from the stimuli at k), then every component
-//! due at t_k steps from t_k. A component may step at a whole multiple of the base step
-//! (its OSP step-size hint); it is then due every m-th base step and its outputs hold in
-//! between: its outputs are read only at its own communication points. With every FMU
+//! initialization mode, then step Jacobi (docs/model-reference.md §6): at every t_k the
+//! outputs of the components due are read, the inputs of those due are set from the latest
+//! outputs (and from the stimuli at k), then every component due at t_k steps from t_k.
+//! A component may step at a whole multiple of the base step (its OSP step-size hint); it
+//! is then due every m-th base step and its outputs hold in between: its outputs are read
+//! only at its own communication points. With every FMU
 //! sampled, any Jacobi master gives the same bits.
 
 use std::collections::HashMap;

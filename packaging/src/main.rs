@@ -166,6 +166,15 @@ fn root_rel(p: &Path) -> PathBuf {
     }
 }
 
+/// A path below the working directory as relative to it, so that reports name the
+/// shipped experiment files as a reader of the checkout sees them.
+fn near(p: &Path) -> PathBuf {
+    std::env::current_dir()
+        .ok()
+        .and_then(|cwd| p.strip_prefix(cwd).ok().map(Path::to_path_buf))
+        .unwrap_or_else(|| p.to_path_buf())
+}
+
 /// A marker file that says the folder holds a run of ours.
 const MARKER: &str = ".smafmu-results";
 
@@ -314,7 +323,7 @@ fn main() -> ExitCode {
             no_plots,
         } => {
             let paths = if paths.is_empty() {
-                vec![root.join("packaging/experiments/finger")]
+                vec![near(&root.join("packaging/experiments/finger"))]
             } else {
                 paths
             };
@@ -331,7 +340,7 @@ fn main() -> ExitCode {
             for set in ["finger", "hand"] {
                 println!("==> experiments: {set}");
                 run_set(
-                    &[root.join("packaging/experiments").join(set)],
+                    &[near(&root.join("packaging/experiments").join(set))],
                     &dist,
                     Some(out.join(set)),
                     true,

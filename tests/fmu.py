@@ -7,9 +7,11 @@ instead of raising, for tests of refused calls.
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import pathlib
+import weakref
 from ctypes import byref, c_double, c_int, c_uint, c_void_p
 
 from fmpy import calloc, extract, free, read_model_description
@@ -19,6 +21,7 @@ from fmpy.fmi2 import (
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    printLogMessage,
 )
 from fmpy.logging import addLoggerProxy
 
@@ -56,16 +59,41 @@ class Fmu:
         return Instance(self, name, logging_on, categories)
 
 
+# FMPy's logger proxy (its logging library runs the message through vsnprintf, as a C
+# host does) forwards to ONE Python logger per process, the one of the last
+# addLoggerProxy call. So every Instance registers this one dispatcher, which lives as long
+# as the process, and tells the instances apart by their componentEnvironment; a message
+# of an instance FMPy made itself (simulate_fmu) goes to FMPy's own printer. A logger per
+# Instance sent every message to the newest instance, and once that one was collected,
+# the next message called freed memory.
+_LIVE: "weakref.WeakValueDictionary[int, Instance]" = weakref.WeakValueDictionary()
+_NEXT_ENV = itertools.count(1)
+
+
+def _dispatch(env, name, status, category, message):
+    inst = _LIVE.get(env or 0)
+    if inst is not None:
+        inst._logger(env, name, status, category, message)
+    else:
+        printLogMessage(env, name, status, category, message)
+
+
+_DISPATCH = fmi2CallbackLoggerTYPE(_dispatch)
+
+
 class Instance:
     """One FMU instance with a logger that records every message."""
 
     def __init__(self, fmu: Fmu, name: str, logging_on: bool, categories):
         self.fmu = fmu
         self.log: list[tuple[int, str, str]] = []
+        env = next(_NEXT_ENV)
+        _LIVE[env] = self
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(self._logger)
+        cb.logger = _DISPATCH
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        cb.componentEnvironment = env
         addLoggerProxy(byref(cb))  # formats the printf-style message in C
         self._cb = cb
         self.s = FMU2Slave(

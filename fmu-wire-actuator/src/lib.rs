@@ -321,12 +321,7 @@ impl Model for SmaWireActuator {
     }
 
     fn check_step_size(&self, h: f64) -> Result<(), String> {
-        if h > 3600.0 {
-            return Err(
-                "steps longer than 3600 s are refused (they would take minutes of substeps)".into(),
-            );
-        }
-        Ok(())
+        sma_physics::wire::check_step_size(h)
     }
 
     fn do_step(&mut self, t: f64, h: f64, events: &mut Events) -> Result<(), &'static str> {

@@ -140,9 +140,13 @@ impl Plant {
     }
 }
 
-/// The identification current 0.2 − 0.2·cos(2πt/period) A at t_k = k·ts.
+/// The identification current 0.2 − 0.2·cos(2πt/period) A at t_k = k·ts (the model
+/// reference §10 writes it so; Exp. a's runs use the same samples).
+pub fn excitation(period: f64, k: usize, ts: f64) -> f64 {
+    0.2 - 0.2 * (2.0 * std::f64::consts::PI * (k as f64 * ts) / period).cos()
+}
+
+/// `excitation` at k = 0 … n − 1.
 pub fn identification_current(period: f64, n: usize, ts: f64) -> Vec<f64> {
-    (0..n)
-        .map(|k| 0.2 - 0.2 * (2.0 * std::f64::consts::PI * (k as f64 * ts) / period).cos())
-        .collect()
+    (0..n).map(|k| excitation(period, k, ts)).collect()
 }

@@ -770,18 +770,7 @@ impl Targets {
 
     /// A name or a `*` pattern that must match at least one variable.
     fn signal(&self, pattern: &str) -> Result<(), String> {
-        if !pattern.contains('*') {
-            return self.var(pattern).map(|_| ());
-        }
-        let any = self.comps.iter().any(|(c, _, vars)| {
-            vars.iter()
-                .any(|v| cosim::master::glob(pattern, &format!("{c}.{}", v.name)))
-        });
-        if any {
-            Ok(())
-        } else {
-            Err(format!("\"{pattern}\" matches no variable of the system"))
-        }
+        self.matches(pattern).map(|_| ())
     }
 
     fn unit_of(v: &model_description::xml::ScalarVariable) -> Option<&str> {

@@ -60,29 +60,6 @@ fn ran_kind(r: &Results) -> Option<String> {
         .map(|s| s.to_string())
 }
 
-/// u = 0.2 - 0.2 cos(2 pi t / P) A at t_k, written as docs/model-reference.md 10 does (and as the
-/// nominal model uses it).
-pub fn excitation(period: f64, k: usize, ts: f64) -> f64 {
-    0.2 - 0.2 * (2.0 * std::f64::consts::PI * (k as f64 * ts) / period).cos()
-}
-
-/// The nominal model of §10 by RK4 with step Ts and u held, from [theta_0, 0, 0] (deg).
-pub fn nominal_model(theta0_deg: f64, u: &[f64], coef: [f64; 5], ts: f64) -> Vec<f64> {
-    let [a0, a1, a2, a3, gn] = coef;
-    let f = |x: [f64; 3], uk: f64| [x[1], x[2], a0 + a1 * x[0] + a2 * x[1] + a3 * x[2] + gn * uk];
-    let mut x = [theta0_deg, 0.0, 0.0];
-    let mut out = Vec::with_capacity(u.len());
-    for &uk in u {
-        out.push(x[0]);
-        let k1 = f(x, uk);
-        let k2 = f(std::array::from_fn(|i| x[i] + ts / 2.0 * k1[i]), uk);
-        let k3 = f(std::array::from_fn(|i| x[i] + ts / 2.0 * k2[i]), uk);
-        let k4 = f(std::array::from_fn(|i| x[i] + ts * k3[i]), uk);
-        x = std::array::from_fn(|i| x[i] + ts / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
-    }
-    out
-}
-
 fn spec_of(exp: &Experiment, extra_start: &[StartValue]) -> RunSpec {
     let mut start = exp.start.clone();
     start.extend_from_slice(extra_start);
@@ -225,7 +202,9 @@ fn identification(
     work: &Path,
 ) -> Result<(Run, String), String> {
     let n = (duration / ts).round() as usize;
-    let u: Vec<f64> = (0..=n).map(|k| excitation(p, k, ts)).collect();
+    let u: Vec<f64> = (0..=n)
+        .map(|k| identify::plant::excitation(p, k, ts))
+        .collect();
     let mut spec = spec_of(exp, &[]);
     spec.stop_time = Some(n as f64 * ts);
     spec.stimuli = [
@@ -245,7 +224,7 @@ fn identification(
         .iter()
         .map(|x| x.to_degrees())
         .collect();
-    let nom = nominal_model(th[0], &u, nominal, ts);
+    let nom = identify::nominal::simulate(th[0], &u, nominal, ts);
     run.results.names.push("nominal_model_theta".into());
     run.results
         .units
@@ -258,10 +237,7 @@ fn identification(
         &format!("{} identification run", exp.id),
         r.time().to_vec(),
         r.need("plant.current")?.to_vec(),
-        r.need("plant.theta")?
-            .iter()
-            .map(|x| x.to_degrees())
-            .collect(),
+        th,
     );
     let m = identify::nominal::identify(&rec, &identify::nominal::Options::default())?;
     let mut s = format!(
@@ -356,7 +332,9 @@ fn run_with(
             let mut table = Vec::new();
             for p in periods {
                 let n = (per_run * p / ts).round() as usize;
-                let u: Vec<f64> = (0..=n).map(|k| excitation(p, k, ts)).collect();
+                let u: Vec<f64> = (0..=n)
+                    .map(|k| identify::plant::excitation(p, k, ts))
+                    .collect();
                 let stim = |target: &str| Stimulus::new(target, Shape::Samples(u.clone()), None);
                 let mut spec = spec_of(&exp, &[]);
                 spec.stop_time = Some(n as f64 * ts);
@@ -383,7 +361,7 @@ fn run_with(
                     .iter()
                     .map(|x| x.to_degrees())
                     .collect();
-                let nom = nominal_model(th[0], &u, nominal, ts);
+                let nom = identify::nominal::simulate(th[0], &u, nominal, ts);
                 let rm = |c: &str| -> Result<f64, String> {
                     let est: Vec<f64> = run
                         .results

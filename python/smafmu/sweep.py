@@ -172,10 +172,15 @@ def _draw_type(values: Iterable[Any], kind: str) -> str:
     return "string"
 
 
+def _dist(spec: Spec, dist: str | Path | None) -> Path:
+    """Where the systems are: --dist, else the spec's `dist`, else ./dist."""
+    return Path(dist) if dist else (spec.dist or Path("dist"))
+
+
 def plan(spec: Spec, dist: str | Path | None = None) -> tuple[Plan, dict[str, Any]]:
     """Resolve a spec: load its experiment files, run each once with its own values to
     learn its metric rows, and map the spec's metric columns onto them."""
-    dist = Path(dist) if dist else (spec.dist or Path("dist"))
+    dist = _dist(spec, dist)
     try:
         bundle = _bundle(spec, dist)
     except _native.SimulationError as err:
@@ -794,8 +799,7 @@ def _only_trial(spec: Spec, a: argparse.Namespace) -> int:
     where = ""
     if (out / "manifest.json").exists():
         key = read_manifest(out).get("key")
-        dist = Path(a.dist) if a.dist else (spec.dist or Path("dist"))
-        own = _bundle(spec, dist)["key"]
+        own = _bundle(spec, _dist(spec, a.dist))["key"]
         if key != own:
             raise SweepError(
                 f"{out} holds the rows of another spec, seed or set of files (manifest key {str(key)[:12]}, "

@@ -431,6 +431,17 @@ pub fn clip(x: f64, lo: f64, hi: f64) -> f64 {
     x.max(lo).min(hi)
 }
 
+/// The longest communication step the wire models take: beyond it the substeps of
+/// `substeps` would take minutes.
+pub fn check_step_size(h: f64) -> Result<(), String> {
+    if h > 3600.0 {
+        return Err(
+            "steps longer than 3600 s are refused (they would take minutes of substeps)".into(),
+        );
+    }
+    Ok(())
+}
+
 /// Substeps for a communication step h: n_sub per TS, rounded up, so the substep never
 /// exceeds TS / n_sub (1 ms by default) whatever h is.
 pub fn substeps(h: f64, n_sub: i32) -> u64 {

@@ -53,17 +53,44 @@ unsafe fn with<M: Exported>(
 ) -> c_int {
     // Not a live instance, or re-entered from the host's logger: refused without touching
     // the memory behind `c` (so there is no logger to tell).
-    let Ok(guard) = M::registry().acquire(c) else {
+    let Ok(mut guard) = M::registry().acquire(c) else {
         return Status::Error as c_int;
     };
     // SAFETY: the registry hands out each live instance to one call at a time.
     let inst = &mut *(guard.ptr() as *mut Instance<M>);
+    let status = run(inst, fname, allowed, f);
+    // a free refused during the call is said once, while the host's callbacks are still
+    // valid (its call has not returned); a free that comes while saying it is not repeated
+    let mut told = false;
+    while !guard.try_release() {
+        if !told {
+            told = true;
+            inst.log.status(
+                Status::Error,
+                &format!(
+                    "fmi2FreeInstance was called during {fname} on this instance (from the logger \
+                     or another thread) and was ignored: the instance is still live; free it after \
+                     the call returns"
+                ),
+            );
+        }
+    }
+    status as c_int
+}
+
+/// The checked call of `with`, on an instance the caller holds.
+fn run<M: Exported>(
+    inst: &mut Instance<M>,
+    fname: &str,
+    allowed: u32,
+    f: impl FnOnce(&mut Instance<M>) -> Status,
+) -> Status {
     if inst.phase == Phase::Fatal {
         inst.log.status(
             Status::Fatal,
             &format!("{fname}: the instance is unusable after an earlier fmi2Fatal; free it"),
         );
-        return Status::Fatal as c_int;
+        return Status::Fatal;
     }
     if allowed & inst.phase as u32 == 0 {
         let msg = inst.illegal_call(fname);
@@ -72,7 +99,7 @@ unsafe fn with<M: Exported>(
             inst.last_error = Some(msg);
         }
         inst.phase = Phase::Error;
-        return Status::Error as c_int;
+        return Status::Error;
     }
     let status = match catch_unwind(AssertUnwindSafe(|| f(&mut *inst))) {
         Ok(s) => s,
@@ -82,14 +109,13 @@ unsafe fn with<M: Exported>(
                 Status::Fatal,
                 &format!("{fname}: internal error: {}", panic_text(&p)),
             );
-            return Status::Fatal as c_int;
+            return Status::Fatal;
         }
     };
     if status == Status::Error {
         inst.phase = Phase::Error;
     }
-    drop(guard);
-    status as c_int
+    status
 }
 
 /// A slice from a C array: None when the pointer is NULL (or misaligned) with n > 0, or
@@ -222,11 +248,12 @@ pub unsafe fn instantiate<M: Exported>(
     r.unwrap_or(ptr::null_mut())
 }
 
-/// fmi2FreeInstance: a handle that is not live (freed already, or never issued) is a no-op,
-/// and so is a call from the host's logger during another call on the same instance.
+/// fmi2FreeInstance: a handle that is not live (freed already, or never issued) is a no-op.
+/// One that meets the instance inside another call (the host's logger calling it, or
+/// another thread) is ignored, and that call logs so before it returns (registry.rs).
 pub unsafe fn free_instance<M: Exported>(c: Component) {
     let _ = catch_unwind(AssertUnwindSafe(|| {
-        if let Ok(guard) = M::registry().acquire(c) {
+        if let Ok(guard) = M::registry().acquire_for_free(c) {
             let p = M::registry().unregister(guard);
             drop(Box::from_raw(p as *mut Instance<M>));
         }

@@ -37,7 +37,7 @@ impl<M> Var<M> {
     }
 }
 
-/// `rw!(field.path)`: read/write access to a Real field of the model.
+/// `real_rw!(field.path)`: read/write access to a Real field of the model.
 #[macro_export]
 macro_rules! real_rw {
     ($($f:tt)+) => {
@@ -45,7 +45,7 @@ macro_rules! real_rw {
     };
 }
 
-/// `ro!(|m| expr)`: read-only Real computed from the model.
+/// `real_ro!(|m| expr)`: read-only Real computed from the model.
 #[macro_export]
 macro_rules! real_ro {
     ($get:expr) => {
@@ -233,6 +233,11 @@ pub trait Model: Copy + Default + Send + 'static {
 
     /// A tunable parameter changed in step mode and the new set passed `validate`.
     fn tunables_changed(&mut self) {}
+
+    /// The table's start values were just applied to `Self::default()` (fmi2Instantiate,
+    /// fmi2Reset, `values::start_model`): re-derive what depends on parameters, so that a
+    /// model's `Default` need not repeat the table's values.
+    fn started(&mut self) {}
 
     /// Refuse a communication step size the model cannot take (after the ABI checked
     /// that `h` is finite and positive).

@@ -51,8 +51,8 @@ impl Phase {
     }
 }
 
-/// Bit masks of the states each function may be called in (FMI 2.0 CS state machine;
-/// the same table as the standard's Reference FMUs).
+/// Bit masks of the states each function may be called in (the FMI 2.0 Co-Simulation
+/// state machine: which function each state admits).
 pub mod mask {
     use super::Phase::*;
     pub const NONE: u32 = 0;

@@ -8,9 +8,27 @@
 //! re-enters the same instance (from the host's logger) or races with another thread on
 //! it is refused instead of aliasing the instance. Taking the flag is one atomic
 //! compare-exchange that never waits, so the step path does not lock.
+//!
+//! An fmi2FreeInstance that meets a busy instance (called from the host's logger during
+//! another call, or racing one on another thread) cannot free it and cannot touch it; it
+//! marks the slot instead, and the call holding the instance logs, before it returns, that
+//! the free was ignored (abi.rs): the holder releases the slot only by a compare-exchange
+//! from BUSY, so a mark that comes in at any time before is seen. The instance stays live:
+//! freeing it under the running call, or after the host's free returned, would use memory
+//! the host may already have released. Registration and validation hold a slot only for a
+//! few instructions, in a state of their own (PROBING) that the others wait out, so that
+//! such a hold is never taken for a call that would report a refused free.
 
 use std::ffi::c_void;
-use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicU32, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicPtr, AtomicU32, AtomicU8, AtomicUsize, Ordering};
+
+const IDLE: u8 = 0;
+/// Held by a call.
+const BUSY: u8 = 1;
+/// Held by a call, and an fmi2FreeInstance came in meanwhile.
+const BUSY_FREE_REFUSED: u8 = 2;
+/// Held for a moment by `register` or `acquire` while they check the slot.
+const PROBING: u8 = 3;
 
 /// Live instances per FMU type and process.
 pub const CAPACITY: usize = 1 << 14;
@@ -20,7 +38,7 @@ const ALIGN_BITS: u32 = 4;
 struct Slot {
     ptr: AtomicPtr<c_void>,
     gen: AtomicU32,
-    busy: AtomicBool,
+    busy: AtomicU8,
 }
 
 impl Slot {
@@ -28,13 +46,24 @@ impl Slot {
         Slot {
             ptr: AtomicPtr::new(std::ptr::null_mut()),
             gen: AtomicU32::new(0),
-            busy: AtomicBool::new(false),
+            busy: AtomicU8::new(IDLE),
         }
     }
-    fn try_take(&self) -> bool {
-        self.busy
-            .compare_exchange(false, true, Ordering::Acquire, Ordering::Relaxed)
-            .is_ok()
+    /// IDLE -> PROBING; waits out another probe (a few instructions), fails on a call.
+    fn try_probe(&self) -> bool {
+        loop {
+            match self
+                .busy
+                .compare_exchange(IDLE, PROBING, Ordering::Acquire, Ordering::Relaxed)
+            {
+                Ok(_) => return true,
+                Err(PROBING) => std::hint::spin_loop(),
+                Err(_) => return false,
+            }
+        }
+    }
+    fn release(&self) {
+        self.busy.store(IDLE, Ordering::Release);
     }
 }
 
@@ -56,17 +85,41 @@ pub enum Refusal {
 pub struct Guard<'a> {
     slot: &'a Slot,
     ptr: *mut c_void,
+    released: bool,
 }
 
 impl Guard<'_> {
     pub fn ptr(&self) -> *mut c_void {
         self.ptr
     }
+
+    /// End the call: true when the slot is released. False when an fmi2FreeInstance was
+    /// refused meanwhile: the guard still holds the instance (the mark is taken back), the
+    /// caller says so and calls again.
+    pub fn try_release(&mut self) -> bool {
+        match self
+            .slot
+            .busy
+            .compare_exchange(BUSY, IDLE, Ordering::AcqRel, Ordering::Relaxed)
+        {
+            Ok(_) => {
+                self.released = true;
+                true
+            }
+            Err(_) => {
+                // only this guard's call can have set anything but BUSY_FREE_REFUSED here
+                self.slot.busy.store(BUSY, Ordering::Release);
+                false
+            }
+        }
+    }
 }
 
 impl Drop for Guard<'_> {
     fn drop(&mut self) {
-        self.slot.busy.store(false, Ordering::Release);
+        if !self.released {
+            self.slot.release();
+        }
     }
 }
 
@@ -100,11 +153,11 @@ impl Registry {
         for i in 0..CAPACITY {
             let index = (start + i) % CAPACITY;
             let slot = &self.slots[index];
-            if !slot.ptr.load(Ordering::Acquire).is_null() || !slot.try_take() {
+            if !slot.ptr.load(Ordering::Acquire).is_null() || !slot.try_probe() {
                 continue;
             }
             if !slot.ptr.load(Ordering::Acquire).is_null() {
-                slot.busy.store(false, Ordering::Release);
+                slot.release();
                 continue;
             }
             let mut gen = slot.gen.load(Ordering::Relaxed).wrapping_add(1);
@@ -113,7 +166,7 @@ impl Registry {
             }
             slot.gen.store(gen, Ordering::Release);
             slot.ptr.store(ptr, Ordering::Release);
-            slot.busy.store(false, Ordering::Release);
+            slot.release();
             self.cursor.store(index + 1, Ordering::Relaxed);
             return Some(encode(index, gen));
         }
@@ -127,16 +180,49 @@ impl Registry {
         if slot.gen.load(Ordering::Acquire) != gen || slot.ptr.load(Ordering::Acquire).is_null() {
             return Err(Refusal::NotLive);
         }
-        if !slot.try_take() {
+        if !slot.try_probe() {
             return Err(Refusal::Busy);
         }
         // re-check under the flag: a free on another thread may have come in between
         let ptr = slot.ptr.load(Ordering::Acquire);
         if slot.gen.load(Ordering::Acquire) != gen || ptr.is_null() {
-            slot.busy.store(false, Ordering::Release);
+            slot.release();
             return Err(Refusal::NotLive);
         }
-        Ok(Guard { slot, ptr })
+        slot.busy.store(BUSY, Ordering::Release);
+        Ok(Guard {
+            slot,
+            ptr,
+            released: false,
+        })
+    }
+
+    /// For fmi2FreeInstance: exclusive use as `acquire`; when the instance is busy, the
+    /// holder is told (`Guard::try_release` fails once) and Busy is returned.
+    pub fn acquire_for_free(&self, handle: *mut c_void) -> Result<Guard<'_>, Refusal> {
+        loop {
+            match self.acquire(handle) {
+                Err(Refusal::Busy) => {}
+                other => return other,
+            }
+            let (index, gen) = decode(handle).ok_or(Refusal::NotLive)?;
+            let slot = &self.slots[index];
+            // the instance may have been freed and its slot reused since: not ours to mark
+            if slot.gen.load(Ordering::Acquire) != gen || slot.ptr.load(Ordering::Acquire).is_null()
+            {
+                return Err(Refusal::NotLive);
+            }
+            match slot.busy.compare_exchange(
+                BUSY,
+                BUSY_FREE_REFUSED,
+                Ordering::AcqRel,
+                Ordering::Relaxed,
+            ) {
+                Ok(_) | Err(BUSY_FREE_REFUSED) => return Err(Refusal::Busy),
+                Err(PROBING) => std::hint::spin_loop(),
+                Err(_) => {} // released meanwhile: try to take it again
+            }
+        }
     }
 
     /// End the instance's life: its handle becomes invalid; returns the pointer to free.
@@ -178,19 +264,84 @@ mod tests {
     }
 
     #[test]
+    fn a_free_during_a_call_is_refused_and_reported_to_the_holder() {
+        static R: Registry = Registry::new();
+        let a = Box::into_raw(Box::new(1u64)) as *mut c_void;
+        let h = R.register(a).unwrap();
+        let mut g = R.acquire(h).unwrap();
+        assert_eq!(R.acquire_for_free(h).err(), Some(Refusal::Busy));
+        assert_eq!(R.acquire_for_free(h).err(), Some(Refusal::Busy));
+        // other calls are still refused as busy while the report is pending
+        assert_eq!(R.acquire(h).err(), Some(Refusal::Busy));
+        // the holder cannot release without seeing the mark; then it can
+        assert!(!g.try_release());
+        assert_eq!(R.acquire(h).err(), Some(Refusal::Busy));
+        assert!(g.try_release());
+        drop(g);
+        // the instance stayed live: a later free works
+        let g = R.acquire_for_free(h).unwrap();
+        drop(unsafe { Box::from_raw(R.unregister(g) as *mut u64) });
+        assert_eq!(R.acquire_for_free(h).err(), Some(Refusal::NotLive));
+    }
+
+    #[test]
+    fn frees_racing_calls_on_threads_are_each_refused_or_done_never_lost() {
+        static R: Registry = Registry::new();
+        for _ in 0..200 {
+            let h = R.register(16 as *mut c_void).unwrap() as usize;
+            let (reports, freed) = std::thread::scope(|s| {
+                let caller = s.spawn(|| {
+                    let mut reports = 0;
+                    for _ in 0..200 {
+                        let Ok(mut g) = R.acquire(h as *mut c_void) else {
+                            continue;
+                        };
+                        while !g.try_release() {
+                            reports += 1;
+                        }
+                    }
+                    reports
+                });
+                let freer = s.spawn(|| {
+                    let mut refused = 0;
+                    loop {
+                        match R.acquire_for_free(h as *mut c_void) {
+                            Ok(g) => {
+                                R.unregister(g);
+                                return (refused, true);
+                            }
+                            Err(Refusal::Busy) => refused += 1,
+                            Err(Refusal::NotLive) => return (refused, false),
+                        }
+                    }
+                });
+                (caller.join().unwrap(), freer.join().unwrap())
+            });
+            // every refused free was reported by the call that held the instance, and the
+            // free that found it idle freed it
+            assert!(freed.1, "the free never got the instance");
+            assert!(
+                reports <= freed.0,
+                "{reports} reports of {} refused frees",
+                freed.0
+            );
+            assert_eq!(reports == 0, freed.0 == 0, "a refused free went unreported");
+        }
+    }
+
+    #[test]
     fn a_slot_is_reused_with_a_new_generation() {
         static R: Registry = Registry::new();
-        let mut seen = Vec::new();
+        // every slot is used three times over: no handle is ever issued twice
+        let mut seen = std::collections::HashSet::new();
         for _ in 0..3 * CAPACITY {
             let h = R.register(8 as *mut c_void).unwrap();
-            assert!(!seen.contains(&h) || seen.len() > 8);
-            if seen.len() < 8 {
-                seen.push(h);
-            }
+            assert!(seen.insert(h as usize), "handle {h:?} issued twice");
             let g = R.acquire(h).unwrap();
             R.unregister(g);
         }
-        for h in seen {
+        for h in seen.into_iter().take(64) {
+            let h = h as *mut c_void;
             assert_eq!(R.acquire(h).err(), Some(Refusal::NotLive));
         }
     }

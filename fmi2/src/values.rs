@@ -77,6 +77,7 @@ pub fn start_model<M: Model>() -> M {
         };
         write(v, &mut m, value);
     }
+    m.started();
     m
 }
 
@@ -143,13 +144,50 @@ pub fn check_set<M>(var: &Var<M>, value: Value, phase: Phase, fname: &str) -> Re
     }
     if let Some(lo) = m.min {
         if x < lo {
-            return Err(format!("{} = {x} is below its minimum {lo}", who()));
+            return Err(format!(
+                "{} = {x} is below its minimum {lo}{}",
+                who(),
+                unit_hint(m, x)
+            ));
         }
     }
     if let Some(hi) = m.max {
         if x > hi {
-            return Err(format!("{} = {x} is above its maximum {hi}", who()));
+            return Err(format!(
+                "{} = {x} is above its maximum {hi}{}",
+                who(),
+                unit_hint(m, x)
+            ));
         }
     }
     Ok(())
+}
+
+/// For a refused value that reads right in the unit people type: "22 K: did you mean
+/// 22 degC (295.15 K)?", "40 rad: did you mean 40 deg (0.698 rad)?".
+fn unit_hint(m: &crate::md::VarMeta, x: f64) -> String {
+    use crate::md::units::ZERO_CELSIUS;
+    let Some(unit) = m.unit else {
+        return String::new();
+    };
+    let as_si = match (unit, m.display_unit) {
+        ("K", Some("degC")) => Some(x + ZERO_CELSIUS),
+        ("rad", Some("deg")) => Some(x.to_radians()),
+        _ => None,
+    };
+    match (as_si, m.display_unit) {
+        (Some(si), Some(d))
+            if m.min.is_none_or(|lo| si >= lo) && m.max.is_none_or(|hi| si <= hi) =>
+        {
+            format!(": {x} {unit}: did you mean {x} {d} ({} {unit})?", short(si))
+        }
+        _ => String::new(),
+    }
+}
+
+/// A number with at most six decimals, for a hint.
+fn short(v: f64) -> String {
+    let s = format!("{v:.6}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    s.to_owned()
 }

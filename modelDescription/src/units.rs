@@ -88,3 +88,12 @@ pub fn used<'a>(names: impl IntoIterator<Item = &'a str>) -> Result<Vec<&'static
     }
     Ok(CATALOG.iter().filter(|u| want.contains(&u.name)).collect())
 }
+
+/// The lowest temperature any parameter of these models may take (−100 °C): a room, a
+/// transformation temperature or a limit below it is a Celsius value typed as kelvin
+/// (`Ta = 22`), which the FMUs refuse with a hint instead of running a 22 K room.
+pub const T_MIN_K: f64 = 173.15;
+
+/// The largest magnitude of an angle parameter (a full turn, 2π rad): beyond it the value
+/// is in degrees, typed where radians are asked (`theta0 = 40`).
+pub const ANGLE_MAX_RAD: f64 = std::f64::consts::TAU;

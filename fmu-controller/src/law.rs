@@ -16,6 +16,16 @@ pub const ETHETA_OBSERVER: i32 = 1;
 
 /// The largest magnitude accepted for any gain or limit.
 pub const MAX_MAGNITUDE: f64 = 1e9;
+/// The sampling periods accepted (docs/model-reference.md §2.10): the law is a discrete
+/// design for a 200 Hz-class loop; 10 µs to 1 s keeps a step of any length bounded in work.
+pub const TS_MIN: f64 = 1e-5;
+pub const TS_MAX: f64 = 1.0;
+/// The largest β1 (and so β2) accepted: |e|^β stays far below overflow for any error
+/// the law can see (360^10 ≈ 4e25), where β1 = 1e9 made it inf and the output NaN.
+pub const BETA_MAX: f64 = 10.0;
+/// The most samples one fmi2DoStep may run (a few seconds at most): a host must never hang
+/// in one call.
+pub const MAX_SAMPLES_PER_CALL: u64 = 10_000_000;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {
@@ -49,39 +59,39 @@ pub struct Gains {
     pub use_current_input: bool,
 }
 
-impl Default for Gains {
-    /// The spec's defaults (§2.3–§2.6, §2.11).
-    fn default() -> Self {
-        Gains {
-            kind: KIND_ANFTSMC,
-            use_prefilter: true,
-            sat_reading: SAT_PRODUCT,
-            etheta_source: ETHETA_MEASUREMENT,
-            ts: sma_physics::TS,
-            alpha: [4.0, 6.0, 4.0, 1.0],
-            omega: 0.4,
-            eps_a: 0.1,
-            g_hat: 4000.0,
-            beta1: 2.8,
-            beta2: 2.15,
-            beta3: 1.4,
-            k1: 1.0,
-            k2: 1.0,
-            k3: 0.5,
-            l1: 1.0,
-            l2: 1.0,
-            l3: 0.001,
-            c1: 0.3,
-            psi: 2.0,
-            s_delta: 0.1,
-            ea_min: 1.0,
-            omega_r: 1.0,
-            k_esmc: 0.3,
-            u_min: 0.0,
-            u_max: 0.4,
-            use_current_input: false,
-        }
-    }
+impl Gains {
+    /// Every field unset (NaN, or an invalid code): what the controller's variable table
+    /// applies its start values to (`Default` comes from the table, the one place they are
+    /// written). A field the table missed stays unset and fails `validate`.
+    pub const UNSET: Gains = Gains {
+        kind: -1,
+        use_prefilter: false,
+        sat_reading: -1,
+        etheta_source: -1,
+        ts: f64::NAN,
+        alpha: [f64::NAN; 4],
+        omega: f64::NAN,
+        eps_a: f64::NAN,
+        g_hat: f64::NAN,
+        beta1: f64::NAN,
+        beta2: f64::NAN,
+        beta3: f64::NAN,
+        k1: f64::NAN,
+        k2: f64::NAN,
+        k3: f64::NAN,
+        l1: f64::NAN,
+        l2: f64::NAN,
+        l3: f64::NAN,
+        c1: f64::NAN,
+        psi: f64::NAN,
+        s_delta: f64::NAN,
+        ea_min: f64::NAN,
+        omega_r: f64::NAN,
+        k_esmc: f64::NAN,
+        u_min: f64::NAN,
+        u_max: f64::NAN,
+        use_current_input: false,
+    };
 }
 
 impl Gains {
@@ -119,7 +129,9 @@ impl Gains {
             if !v.is_finite() {
                 return Err(format!("{n} = {v}: every parameter must be finite"));
             }
-            // Beyond §2.10: keeps every term of the law finite in double precision.
+            // Beyond §2.10: bounds every gain, so that the law's terms stay finite for the
+            // errors a finger sees; absurd inputs can still overflow it, which do_step and
+            // initialization refuse (a non-finite u_raw).
             if v.abs() > MAX_MAGNITUDE {
                 return Err(format!(
                     "{n} = {v}: magnitude above {MAX_MAGNITUDE:e} (the law would overflow)"
@@ -128,6 +140,15 @@ impl Gains {
         }
         if !(g.beta3 > 1.0 && g.beta3 < 2.0) {
             return Err(format!("beta3 = {}: must satisfy 1 < beta3 < 2", g.beta3));
+        }
+        if g.beta1 > BETA_MAX {
+            return Err(format!("beta1 = {}: must be <= {BETA_MAX}", g.beta1));
+        }
+        if !(TS_MIN..=TS_MAX).contains(&g.ts) {
+            return Err(format!(
+                "Ts = {} s: must lie in [{TS_MIN:e}, {TS_MAX}] s",
+                g.ts
+            ));
         }
         if !(g.beta1 > g.beta2 && g.beta2 > g.beta3) {
             return Err(format!(
@@ -223,9 +244,13 @@ pub fn sat(s: f64, psi: f64, s_delta: f64, reading: i32) -> f64 {
     if a > s_delta {
         mag * sgn(s)
     } else {
-        mag * math::tanh(s / s_delta) / math::tanh(1.0)
+        mag * math::tanh(s / s_delta) / TANH_1
     }
 }
+
+/// tanh(1), the bits `math::tanh(1.0)` gives (a test checks), so that the boundary layer
+/// does not compute it on every call.
+pub const TANH_1: f64 = 0.761_594_155_955_764_9;
 
 /// Estimates decaying at rest underflow into the subnormal range, where x86 arithmetic
 /// is ~50× slower; values below f64::MIN_POSITIVE (2.2e-308) are set to zero, no normal
@@ -269,11 +294,12 @@ pub struct Invariants {
     pub w3: f64,
     pub w2x3: f64,
     pub wx3: f64,
-    /// k1·β1, β1 − 1, k2·β2, β2 − 1, 1 − β3, k3·β3 of the law.
+    /// k1·β1, β1 − 1, k2·β2, β2 − 1, β3 − 1, 1 − β3, k3·β3 of the law.
     pub k1b1: f64,
     pub b1m1: f64,
     pub k2b2: f64,
     pub b2m1: f64,
+    pub b3m1: f64,
     pub one_m_b3: f64,
     pub k3b3: f64,
 }
@@ -297,6 +323,7 @@ impl Invariants {
             b1m1: g.beta1 - 1.0,
             k2b2: g.k2 * g.beta2,
             b2m1: g.beta2 - 1.0,
+            b3m1: g.beta3 - 1.0,
             one_m_b3: 1.0 - g.beta3,
             k3b3: g.k3 * g.beta3,
         }
@@ -435,12 +462,14 @@ impl Controller {
         let e_theta = theta - td;
         let e_omega = self.xhat[1] - td1;
         let e_a = self.xhat[2] - td2;
-        let s = e_theta
-            + g.k1 * spow(e_theta, g.beta1)
-            + g.k2 * spow(e_omega, g.beta2)
-            + g.k3 * spow(e_a, g.beta3);
-        let a = (1.0 + k.k1b1 * math::powf(e_theta.abs(), k.b1m1)) * e_omega
-            + k.k2b2 * math::powf(e_omega.abs(), k.b2m1) * e_a;
+        // spow(x, β) = x·|x|^(β−1): the surface shares |eθ|^(β1−1) and |eω|^(β2−1) with its
+        // derivative term (five pow calls a sample instead of seven); every β > 1, so
+        // x = 0 gives 0·0 = 0 as spow does
+        let p1 = math::powf(e_theta.abs(), k.b1m1);
+        let p2 = math::powf(e_omega.abs(), k.b2m1);
+        let p3 = math::powf(e_a.abs(), k.b3m1);
+        let s = e_theta + g.k1 * (e_theta * p1) + g.k2 * (e_omega * p2) + g.k3 * (e_a * p3);
+        let a = (1.0 + k.k1b1 * p1) * e_omega + k.k2b2 * p2 * e_a;
         let inv = k.inv_g;
         let u_eq = inv * (-math::powf(e_a.abs().max(g.ea_min), k.one_m_b3) / k.k3b3 * a + td3);
         let u_sw = if g.kind == KIND_ANFTSMC {

@@ -26,10 +26,19 @@ pub struct AnftsmcController {
     pub last_sat: i32,
 }
 
+impl Default for Gains {
+    /// The variable table's start values (docs/model-reference.md §2.9), the one place
+    /// they are written.
+    fn default() -> Self {
+        fmi2::values::start_model::<AnftsmcController>().c.g
+    }
+}
+
 impl Default for AnftsmcController {
+    /// Before the table's start values (fmi2 applies them, `Gains::default` too).
     fn default() -> Self {
         AnftsmcController {
-            c: Controller::new(Gains::default()),
+            c: Controller::new(Gains::UNSET),
             theta_meas: 0.0,
             theta_ref: 0.0,
             dtheta_ref: 0.0,
@@ -211,6 +220,7 @@ pub static VARIABLES: &[Var<AnftsmcController>] = &[
     Var::new(
         VarMeta::real(104, "Ts", "Sampling period [paper] 200 Hz; a communication step must be a whole number of samples")
             .parameter(sma_physics::TS)
+            .range(law::TS_MIN, law::TS_MAX)
             .units("s", "ms"),
         real_rw!(c.g.ts),
     ),
@@ -236,7 +246,10 @@ pub static VARIABLES: &[Var<AnftsmcController>] = &[
             .unit("deg/(s3.A)"),
         real_rw!(c.g.g_hat),
     ),
-    Var::new(gain(117, "beta1", "Surface exponent beta1 [paper]", 2.8), real_rw!(c.g.beta1)),
+    Var::new(
+        gain(117, "beta1", "Surface exponent beta1 [paper]", 2.8).max(law::BETA_MAX),
+        real_rw!(c.g.beta1),
+    ),
     Var::new(gain(118, "beta2", "Surface exponent beta2 [paper]", 2.15), real_rw!(c.g.beta2)),
     Var::new(gain(119, "beta3", "Surface exponent beta3 [paper] (1 < beta3 < 2)", 1.4), real_rw!(c.g.beta3)),
     Var::new(gain(120, "k1", "Surface gain k1 [paper]", 1.0), real_rw!(c.g.k1)),
@@ -301,6 +314,10 @@ impl Model for AnftsmcController {
         self.c.derive();
     }
 
+    fn started(&mut self) {
+        self.c.derive();
+    }
+
     fn initialize(&mut self) -> Result<(), String> {
         let bypass = self.bypass();
         self.c.init(self.theta_meas.to_degrees(), bypass);
@@ -317,6 +334,11 @@ impl Model for AnftsmcController {
 
     fn check_step_size(&self, h: f64) -> Result<(), String> {
         match self.samples(h) {
+            Some(n) if n > law::MAX_SAMPLES_PER_CALL => Err(format!(
+                "the step is {n} samples of Ts = {} s, more than the {} one call may run: take shorter steps",
+                self.c.g.ts,
+                law::MAX_SAMPLES_PER_CALL
+            )),
             Some(_) => Ok(()),
             None => Err(format!(
                 "the controller samples at Ts = {} s: the step must be a whole multiple of Ts (within {:e} relative)",
@@ -333,6 +355,7 @@ impl Model for AnftsmcController {
         let y = self.theta_meas.to_degrees();
         let r = self.theta_ref.to_degrees();
         let bypass = self.bypass();
+        let mut finite = true;
         for j in 0..n {
             let u_obs = if self.c.g.use_current_input {
                 self.current_applied
@@ -340,6 +363,8 @@ impl Model for AnftsmcController {
                 self.c.u
             };
             self.c.step_applied(y, r, bypass, u_obs);
+            // the clip turns a NaN u_raw into u_min: a non-finite law must not pass as a current
+            finite &= self.c.diag.u_raw.is_finite();
             let sat = self.saturation();
             if sat != self.last_sat && events.enabled() {
                 let what = match sat {
@@ -351,7 +376,9 @@ impl Model for AnftsmcController {
             }
             self.last_sat = sat;
         }
-        if self.c.u.is_finite() && self.c.xhat.iter().all(|v| v.is_finite()) {
+        if !finite {
+            Err("the control law gave a non-finite u_raw (the inputs or gains overflow the law)")
+        } else if self.c.u.is_finite() && self.c.xhat.iter().all(|v| v.is_finite()) {
             Ok(())
         } else {
             Err("the controller state became non-finite")

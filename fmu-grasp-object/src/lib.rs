@@ -277,6 +277,10 @@ fn table() -> Vec<Var<GraspObject>> {
                 "Offset of every finger's angle to the object's centre (variation study)",
             )
             .parameter(0.0)
+            .range(
+                -fmi2::md::units::ANGLE_MAX_RAD,
+                fmi2::md::units::ANGLE_MAX_RAD,
+            )
             .units("rad", "deg"),
             real_rw!(law.angle_offset),
         ),

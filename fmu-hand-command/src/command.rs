@@ -6,14 +6,8 @@ use std::f64::consts::FRAC_PI_2;
 pub const FINGERS: usize = 5;
 /// open, pointing, OK, cylindrical grip, spherical grip, precision grip
 pub const POSTURES: usize = 6;
-pub const POSTURE_NAMES: [&str; POSTURES] = [
-    "open",
-    "pointing",
-    "OK",
-    "cylindrical grip",
-    "spherical grip",
-    "precision grip",
-];
+pub use sma_physics::POSTURE_NAMES;
+const _: () = assert!(POSTURE_NAMES.len() == POSTURES);
 
 const fn deg(x: f64) -> f64 {
     x * (std::f64::consts::PI / 180.0)

@@ -133,6 +133,7 @@ macro_rules! posture_vars {
                     concat!("Target angle of the ", $name, " finger in posture ", $p, " (", $what, ") [chosen]"),
                 )
                 .parameter(DEFAULT_POSTURES.target[$p][$i])
+                .range(-::fmi2::md::units::ANGLE_MAX_RAD, ::fmi2::md::units::ANGLE_MAX_RAD)
                 .units("rad", "deg"),
                 real_rw!(cmd.postures.target[$p][$i]),
             ),
@@ -176,12 +177,14 @@ fn table() -> Vec<Var<HandCommand>> {
         Var::new(
             VarMeta::real(100, "theta_close", "Reference of a seeking finger until it touches [chosen] 40 deg")
                 .tunable(command::Command::default().theta_close)
+                .range(-fmi2::md::units::ANGLE_MAX_RAD, fmi2::md::units::ANGLE_MAX_RAD)
                 .units("rad", "deg"),
             real_rw!(cmd.theta_close),
         ),
         Var::new(
             VarMeta::real(101, "press", "Squeeze past the touch angle once a finger touches [chosen] 3 deg")
                 .tunable(command::Command::default().press)
+                .range(-fmi2::md::units::ANGLE_MAX_RAD, fmi2::md::units::ANGLE_MAX_RAD)
                 .units("rad", "deg"),
             real_rw!(cmd.press),
         ),

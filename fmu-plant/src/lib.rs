@@ -1,4 +1,4 @@
-//! SmaFingerPlant: the SMA-wire actuated finger of Li et al. (2024), docs/model-reference.md §1.9–§1,
+//! SmaFingerPlant: the SMA-wire actuated finger of Li et al. (2024), docs/model-reference.md §1,
 //! as an FMI 2.0 Co-Simulation FMU.
 //!
 //! `physics` is the model in plain Rust; this file is its variable table (the single
@@ -27,9 +27,18 @@ pub struct SmaFingerPlant {
     pub watch: Watch,
 }
 
-impl Default for SmaFingerPlant {
+impl Default for Params {
+    /// The variable table's start values (docs/model-reference.md §1.9), the one place
+    /// they are written.
     fn default() -> Self {
-        let plant = Plant::new(Params::default());
+        fmi2::values::start_model::<SmaFingerPlant>().plant.p
+    }
+}
+
+impl Default for SmaFingerPlant {
+    /// Before the table's start values (fmi2 applies them, then `started`).
+    fn default() -> Self {
+        let plant = Plant::new(Params::UNSET);
         SmaFingerPlant {
             plant,
             current: 0.0,
@@ -280,6 +289,7 @@ static JOINT: &[Var<SmaFingerPlant>] = &[
             "Initial / pre-tension angle [paper] 0 deg (5 deg in Exp. d)",
         )
         .parameter(0.0)
+        .range(-fmi2::md::units::ANGLE_MAX_RAD, fmi2::md::units::ANGLE_MAX_RAD)
         .units("rad", "deg"),
         real_rw!(plant.p.theta0),
     ),
@@ -413,6 +423,10 @@ impl Model for SmaFingerPlant {
         })
     }
 
+    fn started(&mut self) {
+        self.plant.reset_state();
+    }
+
     fn initialize(&mut self) -> Result<(), String> {
         self.plant.reset_state();
         self.last_mode = self.mode().code();
@@ -426,7 +440,7 @@ impl Model for SmaFingerPlant {
     }
 
     fn check_step_size(&self, h: f64) -> Result<(), String> {
-        sma_physics::wire::check_step_size(h)
+        sma_physics::wire::check_step_size(h, self.plant.p.n_sub)
     }
 
     fn do_step(&mut self, t: f64, h: f64, events: &mut Events) -> Result<(), &'static str> {

@@ -28,25 +28,23 @@ pub struct Params {
     pub n_sub: i32,
 }
 
-impl Default for Params {
-    /// The spec's values (§1.9). The FMU's start values come from its variable table;
-    /// a unit test checks that the two agree.
-    fn default() -> Self {
-        Params {
-            wire: WireParams::default(),
-            r: 0.015,
-            r_l: 0.010,
-            f_l0: 0.90,
-            k_s: 200.0,
-            j0: 4.0e-5,
-            c: 128.0,
-            l_m: 0.015,
-            g: 9.81,
-            tau_delta: 0.020,
-            theta0: 0.0,
-            n_sub: 5,
-        }
-    }
+impl Params {
+    /// Every field unset (NaN, n_sub 0): what the variable table applies its start values
+    /// to; `Default` (lib.rs) comes from the table, the one place the values are written.
+    pub const UNSET: Params = Params {
+        wire: WireParams::UNSET,
+        r: f64::NAN,
+        r_l: f64::NAN,
+        f_l0: f64::NAN,
+        k_s: f64::NAN,
+        j0: f64::NAN,
+        c: f64::NAN,
+        l_m: f64::NAN,
+        g: f64::NAN,
+        tau_delta: f64::NAN,
+        theta0: f64::NAN,
+        n_sub: 0,
+    };
 }
 
 /// Quantities of the joint derived from the parameters once (§1.4, §1.3).

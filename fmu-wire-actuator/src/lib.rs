@@ -41,12 +41,13 @@ pub struct SmaWireActuator {
 pub const SIGMA_REF: f64 = 0.90 * 0.010 / (std::f64::consts::PI * 1.0e-4 * 1.0e-4 / 4.0 * 0.015);
 
 impl Default for SmaWireActuator {
+    /// Before the table's start values (fmi2 applies them, then `started`).
     fn default() -> Self {
-        let wire = Wire::new(WireParams::default());
+        let wire = Wire::new(WireParams::UNSET);
         let mut m = SmaWireActuator {
             wire,
-            sigma_ref: SIGMA_REF,
-            n_sub: 5,
+            sigma_ref: f64::NAN,
+            n_sub: 0,
             e_l0: 0.0,
             current: 0.0,
             x_tendon: 0.0,
@@ -297,6 +298,11 @@ impl Model for SmaWireActuator {
         SmaWireActuator::validate(self)
     }
 
+    fn started(&mut self) {
+        self.derive();
+        self.s[0] = self.wire.p.ta;
+    }
+
     /// The rest state: T = Ta, R = 1, the memories through it, the outputs at x_tendon.
     fn initialize(&mut self) -> Result<(), String> {
         self.derive();
@@ -321,7 +327,7 @@ impl Model for SmaWireActuator {
     }
 
     fn check_step_size(&self, h: f64) -> Result<(), String> {
-        sma_physics::wire::check_step_size(h)
+        sma_physics::wire::check_step_size(h, self.n_sub)
     }
 
     fn do_step(&mut self, t: f64, h: f64, events: &mut Events) -> Result<(), &'static str> {

@@ -7,5 +7,17 @@ pub use model_description::units::ZERO_CELSIUS;
 /// every system of the project. The plant's substeps are defined per TS.
 pub const TS: f64 = 0.005;
 
+/// The hand's postures by code (HandCommand's `posture`), named once for the FMU and the
+/// reports.
+pub const POSTURE_NAMES: [&str; 6] = [
+    "open",
+    "pointing",
+    "OK",
+    "cylindrical grip",
+    "spherical grip",
+    "precision grip",
+];
+
 pub mod math;
+pub mod pow;
 pub mod wire;

@@ -41,31 +41,31 @@ pub struct WireParams {
 /// degradation of the shape memory.
 pub const T_LIMIT_C: f64 = 150.0;
 
-impl Default for WireParams {
-    /// 0.1 mm Flexinol: the paper's values where it prints usable ones, the datasheet and
-    /// Elahinia & Ahmadian's otherwise.
-    fn default() -> Self {
-        WireParams {
-            d: 1.0e-4,
-            l0: 0.340,
-            rc: 126.0,
-            rho: 6450.0,
-            i_max: 0.4,
-            cp: 837.0,
-            h: 150.0,
-            ta: 24.0 + ZERO_CELSIUS,
-            ms: 62.26 + ZERO_CELSIUS,
-            mf: 35.86 + ZERO_CELSIUS,
-            a_s: 72.58 + ZERO_CELSIUS,
-            af: 90.0 + ZERO_CELSIUS,
-            ca: 10.3e6,
-            cm: 10.3e6,
-            e: 51.5e9,
-            omega: -2.06e9,
-            theta_t: 0.055e6,
-            t_limit: T_LIMIT_C + ZERO_CELSIUS,
-        }
-    }
+impl WireParams {
+    /// Every field NaN: what a variable table applies its start values to (the wire's
+    /// values are written once, in `wire_variables!` below; the plant's and the actuator's
+    /// `Default` come from their tables). A field a table missed stays NaN and fails
+    /// `validate`.
+    pub const UNSET: WireParams = WireParams {
+        d: f64::NAN,
+        l0: f64::NAN,
+        rc: f64::NAN,
+        rho: f64::NAN,
+        i_max: f64::NAN,
+        cp: f64::NAN,
+        h: f64::NAN,
+        ta: f64::NAN,
+        ms: f64::NAN,
+        mf: f64::NAN,
+        a_s: f64::NAN,
+        af: f64::NAN,
+        ca: f64::NAN,
+        cm: f64::NAN,
+        e: f64::NAN,
+        omega: f64::NAN,
+        theta_t: f64::NAN,
+        t_limit: f64::NAN,
+    };
 }
 
 /// Quantities derived from the parameters once (the same operations, so the same bits,
@@ -431,13 +431,24 @@ pub fn clip(x: f64, lo: f64, hi: f64) -> f64 {
     x.max(lo).min(hi)
 }
 
-/// The longest communication step the wire models take: beyond it the substeps of
-/// `substeps` would take minutes.
-pub fn check_step_size(h: f64) -> Result<(), String> {
+/// The most RK4 substeps one call may run (about a second of this machine's time): a host
+/// must never hang in one fmi2DoStep. 3600 s at the default n_sub = 5 is 3.6e6 substeps.
+pub const MAX_SUBSTEPS_PER_CALL: u64 = 10_000_000;
+
+/// The longest communication step the wire models take, and the bound on the substeps
+/// (h / 5 ms · n_sub) that one step may need.
+pub fn check_step_size(h: f64, n_sub: i32) -> Result<(), String> {
     if h > 3600.0 {
         return Err(
             "steps longer than 3600 s are refused (they would take minutes of substeps)".into(),
         );
+    }
+    let n = substeps(h, n_sub);
+    if n > MAX_SUBSTEPS_PER_CALL {
+        return Err(format!(
+            "the step needs {n} RK4 substeps (h / 5 ms · n_sub = {n_sub}), more than the \
+             {MAX_SUBSTEPS_PER_CALL} one call may run: take shorter steps or a smaller n_sub"
+        ));
     }
     Ok(())
 }
@@ -481,6 +492,7 @@ macro_rules! wire_variables {
         const fn pk(vr: u32, name: &'static str, desc: &'static str, start_c: f64) -> VarMeta {
             VarMeta::real(vr, name, desc)
                 .parameter(start_c + $crate::ZERO_CELSIUS)
+                .min(::fmi2::md::units::T_MIN_K)
                 .units("K", "degC")
         }
         [

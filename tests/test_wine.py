@@ -140,3 +140,17 @@ def test_hand_grip_on_win64_equals_linux64(wine):
               "--out", out / side / "SmaHand.csv")
     r = compare("SmaHand.csv", out / "linux" / "SmaHand.csv", out / "wine" / "SmaHand.csv")
     assert r is True, r
+
+
+def test_foreign_fmu_gets_memory_and_finds_its_resources_under_wine(wine, tmp_path):
+    """CallbackProbe (tests/foreign/probe), win64: it allocates through the master's
+    callbacks and reads resources/value.txt through the resource URI, which on Windows
+    must be file:///C:/... (RFC 8089), not file://C:\\..."""
+    import sys
+    sys.path.insert(0, str(ROOT / "tests" / "foreign"))
+    import build_probe
+    probe = build_probe.build(tmp_path, win64=True)
+    out = tmp_path / "probe.csv"
+    wine("simulate", probe, "--out", out)
+    rows = list(csv.DictReader(out.open()))
+    assert rows and {float(r["CallbackProbe.resource_value"]) for r in rows} == {float(build_probe.VALUE)}

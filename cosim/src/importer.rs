@@ -132,16 +132,61 @@ unsafe extern "C" fn logger(
     }
 }
 
+/// FMI 2.0 requires both memory callbacks, and FMUs of other exporters call them without
+/// checking (a NULL here crashes the host). calloc gives the zeroed memory the standard asks for.
+unsafe extern "C" fn allocate_memory(nobj: usize, size: usize) -> *mut c_void {
+    // SAFETY: plain C allocation; calloc checks nobj * size for overflow itself.
+    unsafe { libc::calloc(nobj, size) }
+}
+
+unsafe extern "C" fn free_memory(obj: *mut c_void) {
+    // SAFETY: obj came from allocate_memory (calloc), or is NULL, which free accepts.
+    unsafe { libc::free(obj) }
+}
+
 fn callbacks(env: *mut c_void) -> CallbackFunctions {
     // SAFETY: see `logger`: same fixed arguments, no variadic part is read.
     let l: LoggerFn = unsafe { std::mem::transmute::<*const (), LoggerFn>(logger as *const ()) };
     CallbackFunctions {
         logger: Some(l),
-        allocate_memory: None,
-        free_memory: None,
+        allocate_memory: Some(allocate_memory),
+        free_memory: Some(free_memory),
         step_finished: None,
         component_environment: env,
     }
+}
+
+/// A directory as a file URI (RFC 8089), what fmi2Instantiate's fmuResourceLocation is:
+/// `file:///home/a%20b/res` on Unix, `file:///C:/Users/a%20b/res` on Windows (backslashes
+/// as slashes, the verbatim `\\?\` prefix dropped). Every byte outside RFC 3986's
+/// unreserved set, `/` and the drive's `:` is percent-encoded, so a space, `%` or `#` in a
+/// temporary folder's name reaches the FMU intact.
+pub fn file_uri(dir: &Path) -> String {
+    let s = dir.to_string_lossy();
+    let mut p = s.replace('\\', "/");
+    for prefix in ["//?/UNC/", "//?/"] {
+        if let Some(rest) = p.strip_prefix(prefix) {
+            p = if prefix.contains("UNC") {
+                format!("//{rest}")
+            } else {
+                rest.to_owned()
+            };
+        }
+    }
+    // a drive path (C:/x) gets the empty authority and a leading slash: file:///C:/x
+    let drive = p.len() >= 2 && p.as_bytes()[1] == b':' && p.as_bytes()[0].is_ascii_alphabetic();
+    let mut uri = String::from(if drive { "file:///" } else { "file://" });
+    for (i, b) in p.bytes().enumerate() {
+        let keep = b.is_ascii_alphanumeric()
+            || matches!(b, b'-' | b'.' | b'_' | b'~' | b'/')
+            || (drive && i == 1 && b == b':');
+        if keep {
+            uri.push(b as char);
+        } else {
+            uri.push_str(&format!("%{b:02X}"));
+        }
+    }
+    uri
 }
 
 /// The binaries folder and library suffix of this platform (FMI 2.0 §2.1).
@@ -157,7 +202,8 @@ pub fn platform() -> (&'static str, &'static str) {
 
 pub fn unzip(fmu: &Path, into: &Path) -> Result<(), String> {
     let f = std::fs::File::open(fmu).map_err(|e| format!("{}: {e}", fmu.display()))?;
-    let mut z = zip::ZipArchive::new(f).map_err(|e| format!("{}: {e}", fmu.display()))?;
+    let mut z = zip::ZipArchive::new(f)
+        .map_err(|e| format!("{}: not a zip archive: {e}", fmu.display()))?;
     for i in 0..z.len() {
         let mut e = z.by_index(i).map_err(|e| e.to_string())?;
         let Some(rel) = e.enclosed_name() else {
@@ -293,15 +339,18 @@ pub struct Slave {
 }
 
 pub fn status_name(status: c_int) -> &'static str {
-    match status {
-        0 => "fmi2OK",
-        1 => "fmi2Warning",
-        2 => "fmi2Discard",
-        3 => "fmi2Error",
-        4 => "fmi2Fatal",
-        5 => "fmi2Pending",
-        _ => "an unknown status",
-    }
+    use fmi2::types::Status;
+    [
+        Status::Ok,
+        Status::Warning,
+        Status::Discard,
+        Status::Error,
+        Status::Fatal,
+        Status::Pending,
+    ]
+    .into_iter()
+    .find(|s| *s as c_int == status)
+    .map_or("an unknown status", Status::name)
 }
 
 impl Slave {
@@ -312,8 +361,8 @@ impl Slave {
         ));
         let cname = CString::new(name).map_err(|e| e.to_string())?;
         let guid = CString::new(fmu.guid()).map_err(|e| e.to_string())?;
-        let uri = CString::new(format!("file://{}/resources", fmu.dir.display()))
-            .map_err(|e| e.to_string())?;
+        let dir = std::path::absolute(&fmu.dir).unwrap_or_else(|_| fmu.dir.clone());
+        let uri = CString::new(file_uri(&dir.join("resources"))).map_err(|e| e.to_string())?;
         // SAFETY: all pointers are valid C strings / the callbacks outlive the instance.
         let c = unsafe {
             (fmu.api.instantiate)(
@@ -509,5 +558,33 @@ impl Drop for Slave {
     fn drop(&mut self) {
         // SAFETY: c came from fmi2Instantiate of this library and is freed once.
         unsafe { (self.fmu.api.free)(self.c) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::file_uri;
+    use std::path::Path;
+
+    #[test]
+    fn file_uris_are_rfc_8089() {
+        assert_eq!(
+            file_uri(Path::new("/tmp/a/resources")),
+            "file:///tmp/a/resources"
+        );
+        assert_eq!(
+            file_uri(Path::new("/tmp/dir with space %41 #1/resources")),
+            "file:///tmp/dir%20with%20space%20%2541%20%231/resources"
+        );
+        // Windows paths, as strings (backslashes are plain characters on Unix)
+        assert_eq!(
+            file_uri(Path::new("C:\\Users\\a b\\resources")),
+            "file:///C:/Users/a%20b/resources"
+        );
+        assert_eq!(
+            file_uri(Path::new("\\\\?\\D:\\x\\resources")),
+            "file:///D:/x/resources"
+        );
+        assert_eq!(file_uri(Path::new("/t/\u{e9}")), "file:///t/%C3%A9");
     }
 }

@@ -81,30 +81,6 @@ impl Drop for TempDir {
     }
 }
 
-fn unzip_all(archive: &Path, into: &Path) -> Result<(), String> {
-    let f = std::fs::File::open(archive).map_err(|e| format!("{}: {e}", archive.display()))?;
-    let mut z = zip::ZipArchive::new(f)
-        .map_err(|e| format!("{}: not a zip archive: {e}", archive.display()))?;
-    for i in 0..z.len() {
-        let mut e = z.by_index(i).map_err(|e| e.to_string())?;
-        let Some(rel) = e.enclosed_name() else {
-            continue;
-        };
-        let dest = into.join(rel);
-        if e.is_dir() {
-            std::fs::create_dir_all(&dest).map_err(|e| e.to_string())?;
-            continue;
-        }
-        if let Some(p) = dest.parent() {
-            std::fs::create_dir_all(p).map_err(|e| e.to_string())?;
-        }
-        let mut buf = Vec::new();
-        e.read_to_end(&mut buf).map_err(|e| e.to_string())?;
-        std::fs::write(&dest, buf).map_err(|e| format!("{}: {e}", dest.display()))?;
-    }
-    Ok(())
-}
-
 fn bindings_of(
     pb: &ParameterBinding,
     root: &Path,
@@ -244,7 +220,7 @@ impl System {
                 return Err(format!("{}: no such system file", path.display()));
             }
             let tmp = TempDir::new_in(work, "ssp")?;
-            unzip_all(path, &tmp.0)?;
+            crate::importer::unzip(path, &tmp.0)?;
             (tmp.0.clone(), tmp.0.join("SystemStructure.ssd"), Some(tmp))
         };
         let text = std::fs::read_to_string(&ssd_path).map_err(|e| {

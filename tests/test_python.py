@@ -171,3 +171,22 @@ def test_the_package_type_checks():
                        cwd=ROOT / "python", capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     assert (ROOT / "python" / "smafmu" / "py.typed").is_file()
+
+
+@pytest.mark.parametrize("stop", [1e9, 1e7])
+def test_a_stop_time_typo_is_an_error_naming_the_memory_not_an_abort(stop, tmp_path):
+    """smafmu.simulate(p, 1e9) aborted the interpreter (the recording was preallocated
+    infallibly); now it is an exception naming the stop time and the memory. In a child
+    process, so that the old behaviour shows as a dead process, not a dead test run."""
+    code = ("import smafmu\n"
+            "try:\n"
+            f"    smafmu.simulate({str(LOOP)!r}, {stop!r})\n"
+            "except Exception as e:\n"
+            "    print('refused:', e)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, f"the interpreter died ({r.returncode}): {r.stderr[-2000:]}"
+    assert r.stdout.startswith("refused:"), r.stdout
+    assert f"stop time {int(stop)} s" in r.stdout and "GiB" in r.stdout, r.stdout
+    cli = subprocess.run([SMAFMU, "simulate", LOOP, "--stop", repr(stop), "--out", tmp_path / "x.csv"],
+                         capture_output=True, text=True, timeout=120)
+    assert cli.returncode == 1 and "GiB" in cli.stderr, (cli.returncode, cli.stderr)

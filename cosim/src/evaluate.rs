@@ -152,17 +152,71 @@ fn matching(r: &Results, pattern: &str) -> Vec<String> {
 }
 
 impl Metric {
-    pub fn evaluate(&self, r: &Results) -> Result<Vec<Row>, String> {
-        let ts = r.base_step;
-        let n = r.len();
-        let windows: Vec<std::ops::Range<usize>> = if self.windows.is_empty() {
+    /// The sample windows of a run of `n` samples at step `ts`.
+    fn sample_windows(&self, ts: f64, n: usize) -> Vec<std::ops::Range<usize>> {
+        if self.windows.is_empty() {
             std::iter::once(0..n).collect()
         } else {
             self.windows
                 .iter()
                 .map(|&(a, b)| metrics::window(a, b, ts))
                 .collect()
+        }
+    }
+
+    /// A row's name: `what` of window `w` (one of `count`).
+    fn label(&self, what: &str, w: &std::ops::Range<usize>, count: usize, ts: f64) -> String {
+        if count > 1 {
+            format!(
+                "{}: {what}, {:.4}-{:.4} s",
+                self.name,
+                w.start as f64 * ts,
+                w.end as f64 * ts
+            )
+        } else if what.is_empty() {
+            self.name.clone()
+        } else {
+            format!("{}: {what}", self.name)
+        }
+    }
+
+    /// The names of the rows `evaluate` gives for a run of `n` samples at step `ts`,
+    /// known before anything runs (so that a claim naming no row is refused up front).
+    pub fn row_names(&self, ts: f64, n: usize) -> Vec<String> {
+        let windows = self.sample_windows(ts, n);
+        let k = windows.len();
+        let per = |whats: &[&str]| -> Vec<String> {
+            windows
+                .iter()
+                .flat_map(|w| whats.iter().map(move |what| self.label(what, w, k, ts)))
+                .collect()
         };
+        let mean = |what: &str| format!("{}: {what}", self.name);
+        match &self.kind {
+            Kind::Step { .. } if k > 1 => vec![
+                mean("mean overshoot"),
+                mean("mean settling time (unsettled = window length)"),
+                mean("steps not settled"),
+                mean("mean steady-state error"),
+            ],
+            Kind::Step { .. } => per(&["overshoot", "settling time", "steady-state error"]),
+            Kind::Tracking => per(&["RMSE", "max |e|"]),
+            Kind::PeakError | Kind::Rmse => {
+                let mut v = per(&[""]);
+                if k > 1 {
+                    v.push(mean(&format!("mean of the {k} windows")));
+                }
+                v
+            }
+            Kind::ValueAt(_) => vec![self.name.clone()],
+            _ => per(&[""]),
+        }
+    }
+
+    pub fn evaluate(&self, r: &Results) -> Result<Vec<Row>, String> {
+        let ts = r.base_step;
+        let n = r.len();
+        let windows = self.sample_windows(ts, n);
         let signals = matching(r, &self.signal);
         let Some(first) = signals.first() else {
             return Err(format!(
@@ -196,20 +250,7 @@ impl Metric {
             value,
             informative: self.informative,
         };
-        let label = |what: &str, w: &std::ops::Range<usize>| {
-            if windows.len() > 1 {
-                format!(
-                    "{}: {what}, {:.4}-{:.4} s",
-                    self.name,
-                    w.start as f64 * ts,
-                    w.end as f64 * ts
-                )
-            } else if what.is_empty() {
-                self.name.clone()
-            } else {
-                format!("{}: {what}", self.name)
-            }
-        };
+        let label = |what: &str, w: &std::ops::Range<usize>| self.label(what, w, windows.len(), ts);
         let mut rows = Vec::new();
         match &self.kind {
             Kind::Step { band, steady } => {
@@ -338,7 +379,9 @@ impl Metric {
             Kind::AllTrue => {
                 let b = r.need(first)?;
                 for w in &windows {
-                    let all = !w.is_empty() && b[w.clone()].iter().all(|&x| x != 0.0);
+                    // a window to "end" runs to usize::MAX: clamp it, as the other kinds do
+                    let c = w.start.min(b.len())..w.end.min(b.len());
+                    let all = !c.is_empty() && b[c].iter().all(|&x| x != 0.0);
                     rows.push(row(label("", w), "", Some(all as u8 as f64)));
                 }
             }
@@ -355,5 +398,79 @@ impl Metric {
             }
         }
         Ok(rows)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `row_names` is what `evaluate` names, for every kind, with one window and several.
+    #[test]
+    fn row_names_are_those_evaluate_gives() {
+        let n = 401;
+        let ts = 0.005;
+        let ramp: Vec<f64> = (0..n).map(|k| k as f64 * 1e-3).collect();
+        let r = Results {
+            names: vec!["time".into(), "p.y".into(), "p.r".into(), "p.b".into()],
+            cols: vec![
+                (0..n).map(|k| k as f64 * ts).collect(),
+                ramp.clone(),
+                vec![0.2; n],
+                (0..n).map(|k| (k > 100) as u8 as f64).collect(),
+            ],
+            units: vec![(Some("s".into()), None); 4],
+            base_step: ts,
+            ..Default::default()
+        };
+        let kinds = [
+            Kind::Step {
+                band: (0.01, None),
+                steady: 0.1,
+            },
+            Kind::Tracking,
+            Kind::PeakError,
+            Kind::Rmse,
+            Kind::ControlTv,
+            Kind::Max,
+            Kind::Min,
+            Kind::ValueAt(0.5),
+            Kind::FirstTrue,
+            Kind::TrueFrom,
+            Kind::AllTrue,
+        ];
+        for kind in kinds {
+            for windows in [
+                vec![],
+                vec![(0.0, 1.0)],
+                vec![(0.0, 1.0), (1.0, f64::INFINITY)],
+            ] {
+                let needs_ref = matches!(
+                    kind,
+                    Kind::Step { .. } | Kind::Tracking | Kind::PeakError | Kind::Rmse
+                );
+                let signal = if matches!(kind, Kind::FirstTrue | Kind::TrueFrom | Kind::AllTrue) {
+                    "p.b"
+                } else {
+                    "p.y"
+                };
+                let m = Metric {
+                    name: "m".into(),
+                    kind: kind.clone(),
+                    signal: signal.into(),
+                    reference: needs_ref.then(|| Reference::Signal("p.r".into())),
+                    windows: windows.clone(),
+                    unit: None,
+                    informative: false,
+                };
+                let got: Vec<String> = m
+                    .evaluate(&r)
+                    .unwrap()
+                    .into_iter()
+                    .map(|x| x.name)
+                    .collect();
+                assert_eq!(m.row_names(ts, n), got, "{kind:?} {windows:?}");
+            }
+        }
     }
 }

@@ -253,6 +253,8 @@ fn set_literal(
         (Ty::Integer, Literal::Integer(i)) => c.set_integers(&[v.vr], &[*i as c_int]),
         (Ty::Integer, Literal::Real(x)) => c.set_integers(&[v.vr], &[as_int(*x)? as c_int]),
         (Ty::Boolean, Literal::Boolean(b)) => c.set_booleans(&[v.vr], &[*b as c_int]),
+        // 0 and 1 are what Booleans are in FMI and in every CSV; any other integer is refused
+        (Ty::Boolean, Literal::Integer(i @ (0 | 1))) => c.set_booleans(&[v.vr], &[*i as c_int]),
         (ty, lit) => {
             return Err(format!(
                 "{}: is {} and cannot take the value {lit}",
@@ -262,6 +264,43 @@ fn set_literal(
         }
     };
     r.map_err(|e| format!("{origin}: {e}"))
+}
+
+/// The recording's columns, reserved for the whole run: a stop time typed wrongly
+/// (`1e9` for `1e3`) is an error naming the memory it needs, never an aborted process.
+fn recording(columns: usize, steps: usize, stop: f64) -> Result<Vec<Vec<f64>>, String> {
+    let refuse = || {
+        let bytes = (columns as f64) * (steps as f64 + 1.0) * 8.0;
+        format!(
+            "stop time {stop} s: recording {} samples of {columns} variables needs {:.3e} bytes \
+             ({:.1} GiB) of memory, which cannot be had; record fewer variables (--record) or \
+             check the stop time",
+            steps as f64 + 1.0,
+            bytes,
+            bytes / (1u64 << 30) as f64
+        )
+    };
+    let samples = steps.checked_add(1).ok_or_else(refuse)?;
+    // the total must fit the address space, and be had as one block, before any column is
+    // reserved: under Linux's overcommit each column alone may be granted and the process
+    // killed later as the run fills them; one block beyond RAM and swap is refused at once
+    // (the probe's pages are never touched, so it costs no memory)
+    let total = columns
+        .checked_mul(samples)
+        .and_then(|v| v.checked_mul(8))
+        .filter(|&b| b <= isize::MAX as usize)
+        .ok_or_else(refuse)?;
+    Vec::<u8>::new()
+        .try_reserve_exact(total)
+        .map_err(|_| refuse())?;
+    let mut cols = Vec::new();
+    cols.try_reserve_exact(columns).map_err(|_| refuse())?;
+    for _ in 0..columns {
+        let mut c: Vec<f64> = Vec::new();
+        c.try_reserve_exact(samples).map_err(|_| refuse())?;
+        cols.push(c);
+    }
+    Ok(cols)
 }
 
 /// Run `spec` on `system` and return what was recorded (loads the FMUs for this run).
@@ -678,9 +717,7 @@ impl<'s> Simulation<'s> {
                 }
             }
         }
-        let mut cols: Vec<Vec<f64>> = (0..names.len())
-            .map(|_| Vec::with_capacity(n + 1))
-            .collect();
+        let mut cols = recording(names.len(), n, stop)?;
 
         // Initialization.
         let t0 = system.start_time;
@@ -701,6 +738,13 @@ impl<'s> Simulation<'s> {
         for sv in &spec.start_values {
             for full in expand(comps, &sv.target, "start value")? {
                 let (ci, var, v) = lookup(comps, &full, "start value")?;
+                // the connection sets the input before the first step: the value would be lost
+                if let Some(src) = sources.get(&(ci, var.clone())) {
+                    return Err(format!(
+                        "start value {full}: the input is fed by the connection {src} -> {full}, \
+                         which would overwrite the value before the first step"
+                    ));
+                }
                 let lit = match (&sv.unit, &sv.value) {
                     (None, l) => l.clone(),
                     (Some(u), Literal::Real(x)) if v.ty == Ty::Real => {

@@ -30,6 +30,13 @@ pub enum Shape {
         values: Vec<f64>,
         before: f64,
     },
+    /// `initial` up to sample `from`, linear to `last` at sample `to`, `last` after.
+    Ramp {
+        from: usize,
+        to: usize,
+        initial: f64,
+        last: f64,
+    },
 }
 
 impl Shape {
@@ -67,6 +74,21 @@ impl Shape {
                 .take_while(|(a, _)| **a <= k)
                 .last()
                 .map_or(*before, |(_, v)| *v),
+            Shape::Ramp {
+                from,
+                to,
+                initial,
+                last,
+            } => {
+                if k <= *from {
+                    *initial
+                } else if k >= *to {
+                    *last
+                } else {
+                    // by sample index, so both ends are exact
+                    initial + (last - initial) * ((k - from) as f64 / (to - from) as f64)
+                }
+            }
         }
     }
 
@@ -125,6 +147,16 @@ impl Shape {
                 );
                 format!("table: {}", parts.join(", "))
             }
+            Shape::Ramp {
+                from,
+                to,
+                initial,
+                last,
+            } => format!(
+                "ramp from {initial}{u} at {} to {last}{u} at {} (held before and after)",
+                t(*from),
+                t(*to)
+            ),
         }
     }
 
@@ -177,6 +209,22 @@ impl Shape {
                     Err("a table's times must increase".into())
                 } else if !finite(values) || !before.is_finite() {
                     Err("a table's values must be finite".into())
+                } else {
+                    Ok(())
+                }
+            }
+            Shape::Ramp {
+                from,
+                to,
+                initial,
+                last,
+            } => {
+                if from >= to {
+                    Err(format!(
+                        "a ramp needs from < to (from sample {from} to sample {to})"
+                    ))
+                } else if !(initial.is_finite() && last.is_finite()) {
+                    Err("a ramp's initial and final values must be finite".into())
                 } else {
                     Ok(())
                 }
@@ -323,5 +371,38 @@ mod describe_tests {
             "pulses: 0.05 kg from 10 s to 20 s (0 elsewhere)"
         );
         assert_eq!(Shape::Constant(3.0).describe(ts, ""), "constant 3");
+        let ramp = Shape::Ramp {
+            from: 400,
+            to: 2400,
+            initial: 0.0,
+            last: 20.0,
+        };
+        assert_eq!(
+            ramp.describe(ts, "deg"),
+            "ramp from 0 deg at 2 s to 20 deg at 12 s (held before and after)"
+        );
+    }
+
+    #[test]
+    fn a_ramp_is_exact_at_its_ends_and_linear_between() {
+        let r = Shape::Ramp {
+            from: 10,
+            to: 20,
+            initial: 1.0,
+            last: 3.0,
+        };
+        let v: Vec<f64> = [0, 10, 15, 20, 99]
+            .iter()
+            .map(|&k| r.value(k, 0.0))
+            .collect();
+        assert_eq!(v, [1.0, 1.0, 2.0, 3.0, 3.0]);
+        assert!(r.check().is_ok());
+        let back = Shape::Ramp {
+            from: 20,
+            to: 20,
+            initial: 1.0,
+            last: 3.0,
+        };
+        assert!(back.check().is_err());
     }
 }

@@ -515,6 +515,26 @@ impl PySystem {
         Ok(PySystem { engine, info })
     }
 
+    /// Run the loaded system once (every run starts from the FMUs' start values: bit for
+    /// bit a fresh run) and return its recording.
+    ///
+    /// ``System(path).simulate(stop_time=None, *, step=None, start_values=None,
+    /// stimuli=None, record=None, component_steps=None, with_info=False)``: the arguments of
+    /// ``smafmu.simulate`` but the system (see ``help(smafmu.simulate)`` for each one):
+    /// ``stop_time`` and ``step`` in s; ``start_values`` ``{"component.variable": value}``
+    /// in the variable's SI unit (K, rad: a bare ``22`` for ``plant.Ta`` would be 22 K and is
+    /// refused, below the FMU's 173.15 K minimum, with a hint) or as
+    /// ``"24 degC"`` / ``(24, "degC")``, Booleans as ``True``/``False`` or ``1``/``0``;
+    /// ``stimuli`` ``{"component.input": number or shape dict}``; ``record`` patterns;
+    /// ``component_steps`` ``{"component": s}``. Returns ``{"time": array, "c.v": array}``
+    /// in SI units (with ``with_info``: ``(recording, info)``); raises SimulationError with
+    /// the master's or the FMU's message.
+    ///
+    /// Example::
+    ///
+    ///     s = smafmu.System("dist/SmaFingerLoop.ssp")
+    ///     r = s.simulate(10.0, start_values={"plant.Ta": "30 degC"}, record="plant.theta")
+    ///     r["plant.theta"][-1]  # rad
     #[pyo3(signature = (stop_time = None, *, step = None, start_values = None, stimuli = None, record = None, component_steps = None, with_info = false))]
     #[allow(clippy::too_many_arguments)]
     fn simulate<'py>(

@@ -71,6 +71,25 @@ fn benches(c: &mut Criterion) {
                 k += 1;
             })
         });
+        // The C transcription (packaging/benches/c, glibc's libm) of the same doStep on the
+        // same input, once per run.
+        if label == "current" {
+            let mut cp = cbench::CPlant::new();
+            let mut k = 0u64;
+            g.bench_function("C transcription", |b| {
+                b.iter(|| {
+                    if k.is_multiple_of(400) {
+                        cp.set_current(if (k / 400).is_multiple_of(2) {
+                            0.3
+                        } else {
+                            0.0
+                        });
+                    }
+                    black_box(cp.do_step(black_box(TS)));
+                    k += 1;
+                })
+            });
+        }
         g.finish();
 
         let mut g = c.benchmark_group("controller fmi2DoStep");
@@ -87,6 +106,24 @@ fn benches(c: &mut Criterion) {
                 k += 1;
             })
         });
+        // The C transcription of the same doStep: initialised with the FMU's start inputs
+        // (0 rad), then theta_ref = 0.35 rad; it takes the FMU's SI inputs and converts to
+        // degrees inside, as the FMU does.
+        if label == "current" {
+            let mut cc = cbench::CController::new();
+            let st = cc.init(cbench::Kind::Anftsmc, true, 0.0, [0.0; 4]);
+            assert_eq!(st, cbench::Status::Ok);
+            let (mut k, mut y) = (0u64, 0.0);
+            g.bench_function("C transcription", |b| {
+                b.iter(|| {
+                    if k.is_multiple_of(50) {
+                        y = 0.3 * (k as f64 * 1e-4).sin();
+                    }
+                    black_box(cc.step(black_box(y), 0.35));
+                    k += 1;
+                })
+            });
+        }
         g.finish();
 
         // A whole Jacobi macro step of the finger loop: 2 GetReal, 2 SetReal, 2 DoStep.

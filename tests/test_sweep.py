@@ -6,21 +6,31 @@ on a LocalCluster of 2 worker processes and a small N.
 * a client killed mid-sweep resumes on the next run, and no chunk is computed twice (the
   manifest's log);
 * a draw that an FMU refuses is a row with status "failed" and the FMU's message;
-* Exp. f's success rate is a function of its seed alone.
+* Exp. f's success rate is a function of its seed alone;
+* results are never mixed: the resume key covers the native library and numpy's version
+  (and a mismatch names what changed), a torn last line of chunks.jsonl costs only its own
+  chunk, read_table checks each chunk's SHA-256, a missing metric is not "ok", and two runs
+  on one folder at once are refused.
 """
 
+import dataclasses
+import hashlib
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
+import warnings
+from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
 import smafmu
-from smafmu import sweep
+from smafmu import _native, sweep
 from smafmu.spec import SpecError
 from fmu import DIST, ROOT
 
@@ -349,3 +359,141 @@ def test_spec_errors_name_the_field(tmp_path):
     with pytest.raises(sweep.SweepError, match="--fresh"):
         sweep.run(other, out=out, workers=0, progress=False)
     assert sweep.run(other, out=out, workers=0, progress=False, fresh=True, report=False).computed == 2
+
+
+def test_the_key_covers_the_native_library_and_numpy(tmp_path, monkeypatch):
+    spec = grasp_spec(tmp_path, trials=2, chunk=1)
+    out = tmp_path / "out"
+    sweep.run(spec, out=out, workers=0, progress=False, report=False)
+    lib = Path(_native.__file__)
+    # a rebuilt library (one byte more) as the loaded file: the chunks are not reused
+    rebuilt = tmp_path / lib.name
+    rebuilt.write_bytes(lib.read_bytes() + b"\0")
+    with monkeypatch.context() as m:
+        m.setattr(_native, "__file__", str(rebuilt))
+        with pytest.raises(sweep.SweepError, match="the native library changed since these chunks were written") as e:
+            sweep.run(spec, out=out, workers=0, progress=False, report=False)
+        assert "numpy" not in str(e.value) and "another spec" not in str(e.value) and "--fresh" in str(e.value)
+    parts = sweep.read_manifest(out)["key_parts"]
+    assert parts["native"] == hashlib.sha256(lib.read_bytes()).hexdigest()
+    assert parts["numpy"] == np.__version__
+    real = np.__version__
+    with monkeypatch.context() as m:
+        m.setattr(np, "__version__", "1.26.4")
+        with pytest.raises(sweep.SweepError, match=re.escape(f"numpy {real} -> 1.26.4")) as e:
+            sweep.run(spec, out=out, workers=0, progress=False, report=False)
+        assert "native library" not in str(e.value)
+        # --fresh is the way out
+        assert sweep.run(spec, out=out, workers=0, progress=False, report=False, fresh=True).computed == 2
+    with pytest.raises(sweep.SweepError, match=re.escape(f"numpy 1.26.4 -> {real}")):
+        sweep.run(spec, out=out, workers=0, progress=False, report=False)
+    # a manifest of before the key had parts is refused too, not taken for a match
+    sweep.run(spec, out=out, workers=0, progress=False, report=False, fresh=True)
+    d = json.loads((out / "manifest.json").read_text())
+    d["key"] = d.pop("key_parts")["spec"]
+    (out / "manifest.json").write_text(json.dumps(d))
+    with pytest.raises(sweep.SweepError, match="predates"):
+        sweep.run(spec, out=out, workers=0, progress=False, report=False)
+    # --only-trial compares keys the same way
+    r = subprocess.run([sys.executable, "-m", "smafmu.sweep", str(spec), "--only-trial", "1", "--out", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 1 and "predates" in r.stderr, r.stderr
+
+
+def test_a_worker_of_another_build_refuses_its_tasks(tmp_path, client, monkeypatch):
+    # the client's library, as its loaded file, is not the workers' (which import the real one)
+    lib = Path(_native.__file__)
+    rebuilt = tmp_path / lib.name
+    rebuilt.write_bytes(lib.read_bytes() + b"\0")
+    monkeypatch.setattr(_native, "__file__", str(rebuilt))
+    spec = grasp_spec(tmp_path, trials=2, chunk=1)
+    with pytest.raises(sweep.SweepError, match="chunks were lost.*runs another native library"):
+        sweep.run(spec, out=tmp_path / "out", client=client, progress=False, report=False)
+    assert sweep.read_manifest(tmp_path / "out")["log"] == []
+
+
+def test_a_torn_last_record_costs_only_its_chunk(tmp_path):
+    spec = grasp_spec(tmp_path, trials=4, chunk=2)
+    out = tmp_path / "out"
+    sweep.run(spec, out=out, workers=0, progress=False, report=False)
+    log = out / "chunks.jsonl"
+    lines = log.read_text().splitlines(keepends=True)
+    assert len(lines) == 2
+    # the client killed while appending the second chunk's line
+    log.write_text(lines[0] + lines[1][: len(lines[1]) // 2])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        got = sweep.run(spec, out=out, workers=0, trials=6, progress=False, report=False)
+    text = log.read_text()
+    bad = []
+    for line in text.splitlines():
+        try:
+            json.loads(line)
+        except ValueError:
+            bad.append(line)
+    assert not bad and text.endswith("\n"), text
+    recs = [json.loads(line) for line in text.splitlines()]
+    assert [(r["chunk"], r["session"]) for r in recs] == [
+        ("00000000-00000002", 1), ("00000002-00000004", 2), ("00000004-00000006", 2)]
+    assert got.reused == 1 and got.computed == 2
+    assert any(issubclass(w.category, sweep.SweepWarning) and "torn" in str(w.message) for w in caught), caught
+    again = sweep.run(spec, out=out, workers=0, trials=6, progress=False, report=False)
+    assert again.computed == 0 and again.table.equals(got.table)
+
+
+def test_read_table_checks_each_chunk_against_its_sha256(tmp_path):
+    spec = grasp_spec(tmp_path, trials=4, chunk=2)
+    out = tmp_path / "out"
+    want = sweep.run(spec, out=out, workers=0, progress=False, report=False).table
+    first, second = out / "chunks" / "00000000-00000002.parquet", out / "chunks" / "00000002-00000004.parquet"
+    # a valid chunk file with the wrong rows
+    second.write_bytes(first.read_bytes())
+    with pytest.raises(sweep.SweepError, match=re.escape(str(second)) + ": its SHA-256"):
+        sweep.read_table(out)
+    # the next run computes it again
+    again = sweep.run(spec, out=out, workers=0, progress=False, report=False)
+    assert again.computed == 1 and again.table.equals(want) and sweep.read_table(out).equals(want)
+
+
+def test_a_missing_metric_is_not_ok(tmp_path):
+    p, bundle = sweep.plan(sweep.load(grasp_spec(tmp_path, trials=2, chunk=1)))
+    exps = sweep._experiments(bundle)
+    ghost = dataclasses.replace(p, metrics=p.metrics + (("ghost", 0, "no such row", "lower"),))
+    plain = sweep.trial_rows(p, exps, 0)
+    rows = sweep.trial_rows(ghost, exps, 0)
+    assert [r["status"] for r in plain] == ["ok", "ok"], plain
+    for r, q in zip(rows, plain):
+        assert r["status"] == "failed" and r["message"] == 'grasp: missing metric "no such row"', r
+        assert r["ghost"] != r["ghost"]  # NaN
+        # the metrics the run has are kept
+        assert all(r[c] == q[c] or (r[c] != r[c] and q[c] != q[c]) for c in ("held", "grip_min_Nm"))
+
+
+def test_a_second_run_on_one_out_is_refused(tmp_path):
+    spec = grasp_spec(tmp_path, trials=20, chunk=1)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "smafmu.sweep", str(spec), "--workers", "0", "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = out / "chunks.jsonl"
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and proc.poll() is None:
+            if log.exists() and log.read_text().count("\n") >= 1:
+                break
+            time.sleep(0.01)
+        assert proc.poll() is None, "the first run should still be running"
+        holder = re.escape(f"{out} is in use by another sweep run (pid {proc.pid} ")
+        with pytest.raises(sweep.SweepError, match=holder):
+            sweep.run(spec, out=out, workers=0, progress=False, report=False)
+        # nor may --fresh delete the running sweep's chunks
+        with pytest.raises(sweep.SweepError, match=holder):
+            sweep.run(spec, out=out, workers=0, progress=False, report=False, fresh=True)
+        assert (out / "manifest.json").is_file() and log.is_file()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+    # the killed run's lock file is left behind and blocks nothing
+    assert (out / ".sweep.lock").read_text().split()[0] == str(proc.pid)
+    got = sweep.run(spec, out=out, workers=0, trials=2, progress=False, report=False)
+    assert got.reused >= 1

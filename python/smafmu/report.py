@@ -85,6 +85,56 @@ def summary(p: Plan, table: Any) -> dict[str, Any]:
     return out
 
 
+def grid(p: Plan, table: Any) -> list[dict[str, Any]]:
+    """A grid sweep's metrics against its grid: one entry per grid point (the values of
+    every `grid` vary, in the spec's order, the first varying fastest as trials walk the
+    grid), controller and metric, with the stats over the point's trials that ran (one
+    trial per point, or several when the trials repeat the grid or other draws vary)."""
+    gv = [v for v in p.spec.vary if v.kind == "grid"]
+    if not gv:
+        return []
+    rows = table.to_pylist()
+    by: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    for r in rows:
+        by.setdefault((r["controller"],) + tuple(r[v.name] for v in gv), []).append(r)
+    out = []
+    for point in _points(gv):
+        for c in p.controllers:
+            rs = by.get((c,) + point, [])
+            ok = [r for r in rs if r["status"] == "ok"]
+            for col, _, _, _ in p.metrics:
+                out.append(
+                    {
+                        **{v.name: x for v, x in zip(gv, point)},
+                        "controller": c,
+                        "metric": col,
+                        "trials": len(rs),
+                        "failed": len(rs) - len(ok),
+                        **stats([r[col] for r in ok]),
+                    }
+                )
+    return out
+
+
+def _points(gv: list[Any]) -> list[tuple[Any, ...]]:
+    """Every grid point, in trial order (the first grid vary fastest)."""
+    n = 1
+    for v in gv:
+        n *= len(v.params)
+    pts = []
+    for g in range(n):
+        pt = []
+        for v in gv:
+            pt.append(v.params[g % len(v.params)])
+            g //= len(v.params)
+        pts.append(tuple(pt))
+    return pts
+
+
+def _label(v: Any, x: Any) -> str:
+    return f"{x} ({v.labels[v.params.index(x)]})" if v.labels else str(x)
+
+
 def _true(v: Any) -> bool:
     return v is not None and not (isinstance(v, float) and math.isnan(v)) and v != 0
 
@@ -149,7 +199,8 @@ def plots(oc: Outcome, summ: dict[str, Any]) -> list[str]:
                     for i, (c, d) in enumerate(zip(ctrls, data)):
                         if d.size:
                             ax.hist(d, bins=bins, alpha=0.55, label=c, color=colors[i % len(colors)])
-                    ax.legend(fontsize=7)
+                    if any(ctrls):
+                        ax.legend(fontsize=7)
                 ax.set_title(col, fontsize=9)
             for k in range(n, nr * nc):
                 axes[k // nc][k % nc].axis("off")
@@ -159,6 +210,9 @@ def plots(oc: Outcome, summ: dict[str, Any]) -> list[str]:
             fig.savefig(oc.out / name, dpi=100)
             plt.close(fig)
             files.append(name)
+    gv = [v for v in p.spec.vary if v.kind == "grid"]
+    if cols and gv:
+        files += _grid_plots(oc, gv, cols, ctrls, colors, plt)
     if "compare" in summ and summ["compare"]["metrics"]:
         cm = summ["compare"]["metrics"]
         fig, ax = plt.subplots(figsize=(7, 0.45 * len(cm) + 1.5))
@@ -182,6 +236,84 @@ def plots(oc: Outcome, summ: dict[str, Any]) -> list[str]:
     return files
 
 
+def _grid_plots(oc: Outcome, gv: list[Any], cols: list[str], ctrls: list[str], colors: list[str], plt: Any) -> list[str]:
+    """One figure per grid vary: every metric against its values, a line per controller
+    (the mean over the other grid values and draws, bars from min to max where a value
+    holds several trials)."""
+    rows = [r for r in oc.table.to_pylist() if r["status"] == "ok"]
+    files = []
+    n = len(cols)
+    nc = min(3, n)
+    nr = math.ceil(n / nc)
+    for v in gv:
+        numeric = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v.params)
+        xs = list(v.params) if numeric else list(range(len(v.params)))
+        fig, axes = plt.subplots(nr, nc, figsize=(4.2 * nc, 3.0 * nr), squeeze=False)
+        for k, col in enumerate(cols):
+            ax = axes[k // nc][k % nc]
+            for i, c in enumerate(ctrls):
+                s = [stats([r[col] for r in rows if r["controller"] == c and r[v.name] == x]) for x in v.params]
+                mean = np.array([np.nan if d["mean"] is None else d["mean"] for d in s])
+                lo = np.array([np.nan if d["min"] is None else d["min"] for d in s])
+                hi = np.array([np.nan if d["max"] is None else d["max"] for d in s])
+                ax.errorbar(xs, mean, yerr=[mean - lo, hi - mean], marker="o", capsize=3, label=c,
+                            color=colors[i % len(colors)])
+            if not numeric:
+                ax.set_xticks(xs, [_label(v, x) for x in v.params], fontsize=7)
+            ax.set_xlabel(f"{v.name}" + (f" ({v.unit})" if v.unit else ""), fontsize=8)
+            ax.set_title(col, fontsize=9)
+            if any(ctrls):  # an experiment of one unnamed run has no label to show
+                ax.legend(fontsize=7)
+        for k in range(n, nr * nc):
+            axes[k // nc][k % nc].axis("off")
+        fig.suptitle(f"{oc.plan.spec.name}: metrics against {v.name}")
+        fig.tight_layout()
+        name = f"grid_{_safe(v.name)}.png"
+        fig.savefig(oc.out / name, dpi=100)
+        plt.close(fig)
+        files.append(name)
+    return files
+
+
+def _safe(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
+
+
+def _grid_section(p: Plan, g: list[dict[str, Any]]) -> list[str]:
+    """REPORT.md's metric-against-parameter tables: per metric, a row per grid point and a
+    column per controller (the mean, with min–max where a point holds several trials)."""
+    gv = [v for v in p.spec.vary if v.kind == "grid"]
+    r = [
+        "## Metrics against the grid",
+        "",
+        "Each metric at each grid point, per controller (over the point's trials that ran: the value, or the "
+        "mean and [min, max] where the point holds several; – where none ran). All of it is in `grid.csv`.",
+        "",
+    ]
+    cell = {(tuple(e[v.name] for v in gv), e["controller"], e["metric"]): e for e in g}
+    points = _points(gv)
+    shown = points[:60]  # a long grid's full table is grid.csv; REPORT.md stays readable
+    if len(points) > len(shown):
+        r += [f"(The first {len(shown)} of {len(points)} grid points; all of them in `grid.csv` and the plots.)", ""]
+    for col, _, _, better in p.metrics:
+        r += [f"`{col}` ({'lower' if better == 'lower' else 'higher' if better == 'higher' else 'no direction'} is better):", ""]
+        r += ["| " + " | ".join(f"`{v.name}`" for v in gv) + " | " + " | ".join(c or "value" for c in p.controllers) + " |",
+              "|" + "---|" * (len(gv) + len(p.controllers))]
+        for pt in shown:
+            vals = []
+            for c in p.controllers:
+                e = cell[(pt, c, col)]
+                if e["n"] == 0:
+                    vals.append("–" + (f" ({e['failed']} failed)" if e["failed"] else ""))
+                elif e["n"] == 1:
+                    vals.append(_g(e["mean"]))
+                else:
+                    vals.append(f"{_g(e['mean'])} [{_g(e['min'])}, {_g(e['max'])}]")
+            r.append("| " + " | ".join(_label(v, x) for v, x in zip(gv, pt)) + " | " + " | ".join(vals) + " |")
+        r.append("")
+    return r
+
+
 def write(oc: Outcome) -> None:
     """summary.json, summary.csv, the plots and REPORT.md into the output folder."""
     p = oc.plan
@@ -193,6 +325,16 @@ def write(oc: Outcome) -> None:
         for m, s in d["metrics"].items():
             lines.append(",".join([c, m] + ["" if s[k] is None else repr(s[k]) for k in ("n", "mean", "sd", "min", "p5", "median", "p95", "max")]))
     (oc.out / "summary.csv").write_text("\n".join(lines) + "\n")
+    g = grid(p, oc.table)
+    if g:
+        import csv
+        import io
+
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(g[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows({k: "" if x is None else x for k, x in e.items()} for e in g)
+        (oc.out / "grid.csv").write_text(buf.getvalue())
     files = plots(oc, summ)
     man = json.loads((oc.out / "manifest.json").read_text())  # its sessions
     r = [f"# {spec.title}", ""]
@@ -206,7 +348,8 @@ def write(oc: Outcome) -> None:
         "metrics, computed by `cosim::evaluate`.",
         "",
         "Files: `results.parquet` and `results.csv` (one row per trial and controller: draws, metrics, status, "
-        "message), `summary.json` / `summary.csv`, `manifest.json` and `chunks.jsonl` (the chunks and their log), "
+        "message), `summary.json` / `summary.csv`, " + ("`grid.csv` (each metric at each grid point), " if g else "")
+        + "`manifest.json` and `chunks.jsonl` (the chunks and their log), "
         + ", ".join(f"`{f}`" for f in files)
         + ".",
         "",
@@ -264,6 +407,8 @@ def write(oc: Outcome) -> None:
             r.append(
                 f"| `{col}` | {m['better']} | **{100 * (m['first_better'] or 0):.1f} %** | {100 * (m['tie'] or 0):.1f} % | {100 * (m['second_better'] or 0):.1f} % |"
             )
+    if g:
+        r += [""] + _grid_section(p, g)
     r += ["", "## Plots", ""]
     for f in files:
         r += [f"![{f}]({f})", ""]
@@ -276,6 +421,8 @@ def write(oc: Outcome) -> None:
         for x in failed[:20]:
             r.append(f"| {x['trial']} | {x['controller']} | {x['message'].replace('|', '/')} |")
         r.append("")
+    # a trial the table holds: the first failed one (the one worth a look), else the last
+    k = failed[0]["trial"] if failed else spec.trials - 1
     try:
         rel = os.path.relpath(spec.path)
     except ValueError:
@@ -283,10 +430,11 @@ def write(oc: Outcome) -> None:
     r += [
         "## Reproducing one trial",
         "",
-        "Any row can be recomputed alone, in one process, and compared with the stored one:",
+        f"Any row can be recomputed alone, in one process, and compared with the stored one (trials 0 to "
+        f"{spec.trials - 1}; here trial {k}" + (", the first that failed" if failed else "") + "):",
         "",
         "```sh",
-        f"python -m smafmu.sweep {rel} --only-trial 17 --out {oc.out}   # add --signals DIR for its recordings",
+        f"python -m smafmu.sweep {rel} --only-trial {k} --out {oc.out}   # add --signals DIR for its recordings",
         "```",
         "",
         "or `smafmu.sweep.rerun(spec, row)` in Python.",
@@ -298,7 +446,9 @@ def write(oc: Outcome) -> None:
     ]
     for s in man["sessions"]:
         r.append(
-            f"| {s['session']} | {s['mode']} | {s.get('chunks_computed', '–')} | {s['chunks_reused']} | "
+            f"| {s['session']} | {s['mode']} | {s.get('chunks_computed', '–')}"
+            + (f" of {s['chunks_to_compute']} (interrupted)" if s.get("interrupted") else "")
+            + f" | {s['chunks_reused']} | "
             f"{s.get('wall_s', '–')} | {s.get('trials_per_s') or '–'} |"
         )
     r.append("")

@@ -13,23 +13,28 @@ written to ``chunks/`` and recorded in ``chunks.jsonl`` (with ``manifest.json``)
 finishes, so an
 interrupted sweep resumes from the chunks already written; a killed worker costs a retry
 of its task; a trial whose draw an FMU refuses is a row with status "failed" and the
-FMU's message.
+FMU's message. A resume reuses chunks only if the spec, its files, the native library and
+numpy's version are those that wrote them; one run at a time writes to a folder (a lock).
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import functools
 import hashlib
 import json
 import math
 import os
+import re
 import shutil
+import signal
 import socket
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
@@ -41,6 +46,7 @@ from .spec import FORMAT, MetricCol, Spec, SpecError, load
 __all__ = [
     "Plan",
     "SweepError",
+    "SweepWarning",
     "Outcome",
     "load",
     "plan",
@@ -54,6 +60,61 @@ __all__ = [
 
 class SweepError(RuntimeError):
     """A sweep that could not run or did not finish (the chunks written are kept)."""
+
+
+class SweepWarning(UserWarning):
+    """Something a sweep repaired on its own (a torn record of chunks.jsonl dropped)."""
+
+
+@functools.lru_cache(maxsize=None)
+def _file_sha256(path: str) -> str:
+    # once per process and path: the library loaded stays loaded even if the file is
+    # rebuilt in place, so the first hash is the one of the code that runs
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _environment() -> dict[str, str]:
+    """What besides the spec and its files makes a row: the master's code (the metrics are
+    computed in Rust) and numpy, whose Generator/PCG64/SeedSequence make the draws."""
+    return {
+        "native": _file_sha256(os.path.abspath(_native.__file__)),
+        "native_version": str(getattr(_native, "__version__", "")),
+        "numpy": str(np.__version__),
+    }
+
+
+def _key_of(parts: dict[str, str]) -> str:
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
+
+
+def _what_changed(d: dict[str, Any], parts: dict[str, str]) -> str:
+    """Why the chunks of manifest `d` are not those this run would compute, component by
+    component, as "a, b and c" to follow "holds chunks of"."""
+    if d.get("format") != FORMAT:
+        return f"another format ({d.get('format')}; this smafmu.sweep writes {FORMAT})"
+    was = d.get("key_parts")
+    if not isinstance(was, dict):
+        # a manifest of before the key covered the environment: only its spec part can be told
+        why = ["an unknown native library and numpy (the manifest predates their record in the key)"]
+        if d.get("key") != parts["spec"]:
+            why.insert(0, "another spec, seed or set of files")
+        return " and ".join(why)
+    why = []
+    if was.get("spec") != parts["spec"]:
+        why.append("another spec, seed or set of files")
+    if was.get("native") != parts["native"]:
+        why.append(
+            "another build of the native library (the native library changed since these chunks were "
+            f"written: smafmu {was.get('native_version')} sha256 {str(was.get('native'))[:12]} then, "
+            f"{parts['native_version']} sha256 {parts['native'][:12]} now)"
+        )
+    if was.get("numpy") != parts["numpy"]:
+        why.append(f"another numpy (numpy {was.get('numpy')} -> {parts['numpy']}: numpy makes the draws)")
+    return " and ".join(why) or "another key"
 
 
 # ---------------------------------------------------------------------------------------
@@ -76,6 +137,8 @@ def _bundle(spec: Spec, dist: Path) -> dict[str, Any]:
                 "(an .ssd file or a folder cannot be shipped to the workers); pack it as an .ssp"
             )
         data = sys_path.read_bytes()
+        # a target no run can set fails every trial alike: refuse it before anything runs
+        _check_targets(spec, e.id, sys_path, _variables(sys_path.name, data))
         digest = hashlib.sha256(data).hexdigest()[:16]
         # the file keeps its name (a single .fmu names its component after it); the
         # digest is its folder
@@ -84,8 +147,89 @@ def _bundle(spec: Spec, dist: Path) -> dict[str, Any]:
         exps.append({"name": p.name, "text": p.read_bytes(), "system": sname})
     files: dict[str, bytes] = {f"experiment {i} {x['name']}": x["text"] for i, x in enumerate(exps)}
     files.update({f"system {k}": v for k, v in systems.items()})
-    key = spec.key(files)
-    return {"key": key, "experiments": exps, "systems": systems}
+    parts = {"spec": spec.key(files), **_environment()}
+    return {"key": _key_of(parts), "key_parts": parts, "experiments": exps, "systems": systems}
+
+
+def _model_variables(fmu: bytes) -> dict[str, str]:
+    """An FMU's variables (name -> causality), from its modelDescription.xml."""
+    import io
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    with zipfile.ZipFile(io.BytesIO(fmu)) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    # FMI 2: causality defaults to "local"
+    return {v.attrib["name"]: v.attrib.get("causality", "local") for v in root.iter("ScalarVariable")}
+
+
+def _variables(name: str, data: bytes) -> dict[str, dict[str, str]]:
+    """component -> its variables (name -> causality) of a system file's bytes: an .ssp's
+    components (SystemStructure.ssd and the FMUs it names), or a single .fmu's one
+    component, named after the file as the master names it."""
+    import io
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    if name.lower().endswith(".fmu"):
+        return {Path(name).stem: _model_variables(data)}
+    out: dict[str, dict[str, str]] = {}
+    models: dict[str, dict[str, str]] = {}
+    with zipfile.ZipFile(io.BytesIO(data)) as z:
+        root = ET.fromstring(z.read("SystemStructure.ssd"))
+        for el in root.iter():
+            if not el.tag.endswith("}Component") or "name" not in el.attrib:
+                continue
+            src = el.attrib.get("source", "")
+            if src not in models:
+                models[src] = _model_variables(z.read(src))
+            out[el.attrib["name"]] = models[src]
+    return out
+
+
+def _glob(pattern: str, text: str) -> bool:
+    # the master's patterns: `*` matches any run of characters, nothing else is special
+    return re.fullmatch(".*".join(re.escape(p) for p in pattern.split("*")), text, re.S) is not None
+
+
+def _check_targets(spec: Spec, exp_id: str, sys_path: Path, comps: dict[str, dict[str, str]]) -> None:
+    """Refuse a vary target (or a derived `with` target) that matches no variable of an
+    experiment's system, or matches one that cannot be given a value, naming the vary,
+    the target and close names."""
+    import difflib
+
+    every = [f"{c}.{v}" for c, vs in comps.items() for v in vs]
+    for v in spec.vary:
+        for field_, t in [("target", t) for t in v.targets] + [("with", t) for t, _ in v.with_]:
+            where = f'{spec.path}: vary "{v.name}": {field_} "{t}" ({exp_id}, system {sys_path.name})'
+            matched = [n for n in every if _glob(t, n)]
+            if not matched:
+                cpat, _, vpat = t.partition(".")
+                cs = [c for c in comps if _glob(cpat, c)]
+                if not cs:
+                    close = difflib.get_close_matches(cpat, list(comps), n=3)
+                    raise SpecError(
+                        f'{where}: the system has no component "{cpat}"'
+                        + (f" (did you mean {', '.join(repr(x) for x in close)}?)" if close else "")
+                        + f" (components: {', '.join(comps)})"
+                    )
+                names = sorted({n for c in cs for n in comps[c]})
+                close = difflib.get_close_matches(vpat, names, n=3)
+                who = f'component "{cs[0]}" has' if len(cs) == 1 else f'the components "{cpat}" matches ({", ".join(cs)}) have'
+                raise SpecError(
+                    f'{where}: {who} no variable "{vpat}"'
+                    + (f" (did you mean {', '.join(repr(f'{cpat}.{x}') for x in close)}?)" if close else "")
+                )
+            fixed = [n for n in matched if comps[n.split(".", 1)[0]][n.split(".", 1)[1]] not in ("parameter", "input")]
+            # the master sets every variable a pattern matches: one it cannot set fails the run
+            if fixed:
+                n = fixed[0]
+                kind = comps[n.split(".", 1)[0]][n.split(".", 1)[1]]
+                raise SpecError(
+                    f"{where}: {n} is {'an' if kind[0] in 'aeiou' else 'a'} {kind} and cannot be given a value "
+                    "(only parameters and inputs)"
+                    + (f"; the pattern matches {len(matched)} variables" if len(matched) > 1 else "")
+                )
 
 
 def _materialize(bundle: dict[str, Any]) -> Path:
@@ -144,6 +288,8 @@ class Plan:
     metrics: tuple[tuple[str, int, str, str], ...]
     #: column -> "int64", "float64", "bool" or "string"
     draw_types: tuple[tuple[str, str], ...]
+    #: what `key` hashes, kept apart so that a mismatch can name what changed
+    key_parts: dict[str, str] = field(default_factory=dict)
 
     @property
     def columns(self) -> list[str]:
@@ -232,7 +378,7 @@ def plan(spec: Spec, dist: str | Path | None = None) -> tuple[Plan, dict[str, An
             )
         metrics.append((m.column, where[0], m.name, m.better))
     draw_types = tuple((v.name, _draw_type(v.params, v.kind)) for v in spec.vary)
-    p = Plan(spec, bundle["key"], tuple(controllers), ids, tuple(metrics), draw_types)
+    p = Plan(spec, bundle["key"], tuple(controllers), ids, tuple(metrics), draw_types, bundle["key_parts"])
     return p, bundle
 
 
@@ -260,7 +406,11 @@ def trial_rows(p: Plan, exps: list[_native.Experiment], trial: int) -> list[dict
             values = {r["name"]: r["value"] for r in got}
             for col, ei, name, _ in p.metrics:
                 if ei == i:
-                    v = values.get(name)
+                    if name not in values:
+                        # an absent row is not a metric without a value (None, a NaN of "ok")
+                        messages.append(f"{p.exp_ids[i]}: missing metric \"{name}\"")
+                        continue
+                    v = values[name]
                     row[col] = math.nan if v is None else float(v)
         row["status"] = "failed" if messages else "ok"
         row["message"] = "; ".join(messages)
@@ -271,6 +421,7 @@ def trial_rows(p: Plan, exps: list[_native.Experiment], trial: int) -> list[dict
 def run_chunk(p: Plan, bundle: dict[str, Any], a: int, b: int) -> dict[str, Any]:
     """One task: trials a..b-1 (on a worker, or in this process)."""
     t0 = time.perf_counter()
+    _check_worker(p)
     exps = _experiments(bundle)
     rows = [r for t in range(a, b) for r in trial_rows(p, exps, t)]
     # the chunk file is made here, on the worker: the client only writes its bytes
@@ -284,6 +435,26 @@ def run_chunk(p: Plan, bundle: dict[str, Any], a: int, b: int) -> dict[str, Any]
         "wall_s": time.perf_counter() - t0,
         "worker": f"{socket.gethostname()}:{os.getpid()}",
     }
+
+
+def _check_worker(p: Plan) -> None:
+    """Refuse a task on a worker whose native library or numpy is not the client's: its
+    rows would carry the client's key without being the client's rows."""
+    env = _environment()
+    want = p.key_parts
+    diff = []
+    if "native" in want and want["native"] != env["native"]:
+        diff.append(
+            f"native library smafmu {env['native_version']} sha256 {env['native'][:12]} "
+            f"(the client's: {want.get('native_version')} sha256 {want['native'][:12]})"
+        )
+    if "numpy" in want and want["numpy"] != env["numpy"]:
+        diff.append(f"numpy {env['numpy']} (the client's: {want['numpy']})")
+    if diff:
+        raise SweepError(
+            f"worker {socket.gethostname()}:{os.getpid()} runs another {' and another '.join(diff)}: "
+            "install the client's build on every worker"
+        )
 
 
 # ---------------------------------------------------------------------------------------
@@ -337,11 +508,12 @@ def _table_bytes(table) -> bytes:
 
 
 class Manifest:
-    """The manifest of an output folder: `manifest.json` (the spec's key, the chunk size,
-    the columns, one entry per session) and `chunks.jsonl`, appended one line per chunk
-    written (its trial range, file, rows, failures, SHA-256, session, worker, time). The
-    log is append-only, so writing a chunk costs the same at the first chunk and the
-    ten-thousandth, and a resumed sweep can show that it recomputed nothing."""
+    """The manifest of an output folder: `manifest.json` (the key and its parts: spec and
+    files, native library, numpy; the chunk size, the columns, one entry per session) and
+    `chunks.jsonl`, appended one line per chunk written (its trial range, file, rows,
+    failures, SHA-256, session, worker, time). The log is append-only, so writing a chunk
+    costs the same at the first chunk and the ten-thousandth, and a resumed sweep can show
+    that it recomputed nothing."""
 
     def __init__(self, out: Path, p: Plan, fresh: bool):
         self.out = out
@@ -356,12 +528,13 @@ class Manifest:
             d = json.loads(self.path.read_text())
             if d.get("key") != p.key or d.get("format") != FORMAT:
                 raise SweepError(
-                    f"{out} holds chunks of another spec, seed or set of files (manifest key "
-                    f"{str(d.get('key'))[:12]}, this spec {p.key[:12]}): pass --fresh to discard them, "
-                    "or choose another --out"
+                    f"{out} holds chunks of {_what_changed(d, p.key_parts)} (manifest key "
+                    f"{str(d.get('key'))[:12]}, this run {p.key[:12]}): mixing them with new ones would "
+                    "mix results; pass --fresh to discard them, or choose another --out"
                 )
             if d.get("chunk") != p.spec.chunk:
                 raise SweepError(f"{out}: its chunks hold {d.get('chunk')} trials, the spec {p.spec.chunk}")
+            _drop_torn_record(self.log_path)
         else:
             self.log_path.unlink(missing_ok=True)
             d = {
@@ -369,6 +542,7 @@ class Manifest:
                 "spec": str(p.spec.path),
                 "name": p.spec.name,
                 "key": p.key,
+                "key_parts": p.key_parts,
                 "seed": p.spec.seed,
                 "chunk": p.spec.chunk,
                 "columns": p.columns,
@@ -438,6 +612,45 @@ class Manifest:
         _write_atomic(self.path, (json.dumps(self.d, indent=1) + "\n").encode())
 
 
+def _drop_torn_record(path: Path) -> None:
+    """Cut chunks.jsonl back to its last newline: a record torn by a kill would otherwise
+    swallow the next one appended to it (its chunk is then computed again)."""
+    if not path.is_file():
+        return
+    with open(path, "rb+") as f:
+        size = f.seek(0, os.SEEK_END)
+        if size == 0:
+            return
+        f.seek(size - 1)
+        if f.read(1) == b"\n":
+            return
+        f.seek(0)
+        keep = f.read().rfind(b"\n") + 1
+        f.truncate(keep)
+        f.flush()
+        os.fsync(f.fileno())
+    warnings.warn(
+        f"{path}: dropped a torn last record ({size - keep} bytes, cut short by a kill); its chunk is computed again",
+        SweepWarning,
+        stacklevel=3,
+    )
+
+
+def _read_chunk(out: Path, c: dict[str, Any]):
+    """A chunk's table, after checking its file against the SHA-256 that chunks.jsonl holds."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    f = out / c["file"]
+    data = f.read_bytes()
+    if hashlib.sha256(data).hexdigest() != c.get("sha256"):
+        raise SweepError(
+            f"{f}: its SHA-256 is not the one chunks.jsonl recorded for it (the file changed after it "
+            "was written): run the sweep again to compute it anew"
+        )
+    return pq.read_table(pa.BufferReader(data))
+
+
 def _read_log(path: Path) -> tuple[dict[str, dict[str, Any]], list[dict[str, Any]]]:
     log = []
     if path.exists():
@@ -462,9 +675,8 @@ def read_table(out: str | Path, p: Plan | None = None, trials: int | None = None
     """The table of a sweep's output folder for `trials` trials (default: those of its
     last session): the chunks of that plan only, so that the chunks an earlier session
     cut at another trial count (8-9 beside 8-12) are not read twice; rows sorted by trial
-    and controller."""
+    and controller. A chunk file whose SHA-256 is not its record's is refused."""
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
     out = Path(out)
     d = read_manifest(out)
@@ -479,7 +691,7 @@ def read_table(out: str | Path, p: Plan | None = None, trials: int | None = None
         if c is None or not (out / c["file"]).is_file():
             missing.append(name)
             continue
-        parts.append(pq.read_table(out / c["file"]))
+        parts.append(_read_chunk(out, c))
     if missing:
         raise SweepError(
             f"{out}: {len(missing)} chunks of the {n} trials are missing ({missing[0]}...): run the sweep to compute them"
@@ -508,6 +720,61 @@ class Outcome:
     mode: str
 
 
+if sys.platform == "win32":
+    import msvcrt
+else:
+    import fcntl
+
+
+class _OutLock:
+    """One run at a time per output folder: an exclusive, non-blocking lock on
+    `<out>/.sweep.lock`, which holds the holder's pid and host. The lock (flock on POSIX,
+    msvcrt.locking on Windows) belongs to the open file, so it dies with its process: a
+    lock file left by a killed run blocks nothing. The file is never deleted (deleting it
+    would let two runs lock two different files)."""
+
+    #: Windows locks bytes, and a locked byte cannot be read: lock one far past the pid
+    _WIN_OFFSET = 1 << 30
+
+    def __init__(self, out: Path):
+        self.path = out / ".sweep.lock"
+        self.fd: int | None = None
+
+    def __enter__(self) -> _OutLock:
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            if sys.platform == "win32":
+                os.lseek(fd, self._WIN_OFFSET, os.SEEK_SET)
+                msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
+            else:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.lseek(fd, 0, os.SEEK_SET)
+            holder = os.read(fd, 200).decode(errors="replace").split()
+            os.close(fd)
+            who = f"pid {holder[0]} on {holder[1]}" if len(holder) >= 2 else "a process that has not written its pid yet"
+            raise SweepError(
+                f"{self.path.parent} is in use by another sweep run ({who}, holding {self.path}): "
+                "wait for it to finish, or choose another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.lseek(fd, 0, os.SEEK_SET)
+        os.write(fd, f"{os.getpid()} {socket.gethostname()}\n".encode())
+        self.fd = fd
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.fd is None:
+            return
+        if sys.platform == "win32":
+            os.lseek(self.fd, self._WIN_OFFSET, os.SEEK_SET)
+            msvcrt.locking(self.fd, msvcrt.LK_UNLCK, 1)
+        else:
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+        os.close(self.fd)
+        self.fd = None
+
+
 def _local_cluster(workers: int):
     import logging
 
@@ -524,14 +791,47 @@ def _local_cluster(workers: int):
             "distributed.admin.system-monitor.interval": "5s",
         }
     )
-    cluster = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )
-    return Client(cluster), cluster
+    # Ctrl-C in a terminal reaches the whole process group: the workers ignore it (each
+    # would print a traceback), the client stops them. SIG_IGN survives the exec of the
+    # spawned workers; the plugin covers the workers a nanny restarts later.
+    import threading
+
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        with warnings.catch_warnings():
+            # the scheduler's HTTP server (no dashboard) moves off a busy 8787: nothing to tell
+            warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
+            cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
+    client = Client(cluster)
+    client.register_plugin(_ignore_sigint_plugin())
+    return client, cluster
+
+
+def _ignore_sigint_plugin() -> Any:
+    """A Dask worker plugin: the worker process ignores SIGINT (see _local_cluster);
+    defined here so that importing smafmu.sweep does not import distributed."""
+    from distributed.diagnostics.plugin import WorkerPlugin
+
+    class IgnoreSigint(WorkerPlugin):
+        name = "smafmu-ignore-sigint"
+
+        def setup(self, worker: Any) -> None:
+            import threading
+
+            if threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    return IgnoreSigint()
 
 
 def run(
@@ -551,14 +851,34 @@ def run(
     """Run (or resume) a sweep. `workers` = 0 runs every chunk in this process, without
     Dask; otherwise on `client`, on the scheduler at `scheduler`, or on a LocalCluster of
     `workers` processes (default: one per core). Writes chunks, the manifest, the tables,
-    the summary, the plots and REPORT.md into `out` (default results/<spec name>)."""
+    the summary, the plots and REPORT.md into `out` (default results/<spec name>); a
+    second run on the same `out` while one is running is refused."""
     if not isinstance(spec, Spec):
         spec = load(spec, dist)
     if trials is not None:
         spec = spec.with_trials(trials)
     out = Path(out) if out else Path("results") / spec.name
-    out.mkdir(parents=True, exist_ok=True)
+    # a spec refused here (a vary target that does not exist) leaves no folder behind
     p, bundle = plan(spec, dist)
+    out.mkdir(parents=True, exist_ok=True)
+    # before anything is read or deleted (--fresh), and until the last table is written
+    with _OutLock(out):
+        return _run_locked(p, bundle, out, workers, scheduler, client, fresh, progress, report, on_chunk)
+
+
+def _run_locked(
+    p: Plan,
+    bundle: dict[str, Any],
+    out: Path,
+    workers: int | None,
+    scheduler: str | None,
+    client: Any,
+    fresh: bool,
+    progress: bool,
+    report: bool,
+    on_chunk: Callable[[dict[str, Any]], None] | None,
+) -> Outcome:
+    spec = p.spec
     man = Manifest(out, p, fresh)
     chunks = p.chunks()
     todo = [c for c in chunks if not man.done(*c)]
@@ -584,6 +904,7 @@ def run(
     todo_trials = sum(b - a for a, b in todo)
     bar = _bar(progress, todo_trials, spec.name)
     failed_chunks: list[str] = []
+    interrupted = False
     t0 = time.perf_counter()
 
     def done(res: dict[str, Any]) -> None:
@@ -617,15 +938,25 @@ def run(
                     continue
                 done(res)
                 f.release()
+    except KeyboardInterrupt:
+        interrupted = True
+        raise
     finally:
         wall = time.perf_counter() - t0
         if bar is not None:
             bar.close()
+        # what was written, not what was planned: an interrupted session computed only
+        # the chunks chunks.jsonl holds for it
+        # from the file: a Ctrl-C may land between a line's write and its record in memory
+        written = [e for e in _read_log(man.log_path)[1] if e.get("session") == session]
+        trials_done = sum(e["trials"][1] - e["trials"][0] for e in written)
         man.end_session(
             wall_s=round(wall, 3),
-            chunks_computed=len(todo) - len(failed_chunks),
+            chunks_computed=len(written),
+            trials_computed=trials_done,
             lost=failed_chunks,
-            trials_per_s=round(todo_trials / wall, 3) if wall > 0 and todo else None,
+            trials_per_s=round(trials_done / wall, 3) if wall > 0 and written else None,
+            **({"interrupted": True} if interrupted else {}),
         )
         if own is not None:
             own[0].close()
@@ -704,7 +1035,7 @@ def rerun(
     if controller is not None:
         if controller not in p.controllers:
             raise SpecError(f"no controller {controller} (have {', '.join(p.controllers)})")
-        p = Plan(p.spec, p.key, (controller,), p.exp_ids, p.metrics, p.draw_types)
+        p = replace(p, controllers=(controller,))
     exps = _experiments(bundle)
     rows = trial_rows(p, exps, trial)
     if not with_results:
@@ -752,6 +1083,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--controller", help="with --only-trial: only this controller")
     ap.add_argument("--signals", type=Path, metavar="DIR", help="with --only-trial: write each run's recording as CSV into DIR")
     a = ap.parse_args(argv)
+    spec = None
     try:
         spec = load(a.spec, a.dist)
         if a.trials is not None:
@@ -770,6 +1102,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (SpecError, SweepError, _native.SimulationError) as e:
         print(f"smafmu.sweep: {e}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        # Ctrl-C: one line, what was kept and how to go on, not a traceback
+        print(f"smafmu.sweep: interrupted; {_kept(a.out or (Path('results') / spec.name if spec else None))}",
+              file=sys.stderr)
+        return 130
     status = oc.table.column("status").to_pylist()
     print(
         f"{spec.name}: {spec.trials} trials x {len(oc.plan.controllers)} controllers, "
@@ -779,17 +1116,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+def _kept(out: Path | None) -> str:
+    """What an interrupted run leaves: the chunks written, and how to resume."""
+    try:
+        d = read_manifest(out) if out is not None else None
+    except (OSError, ValueError):
+        d = None
+    if not d or not d.get("sessions"):
+        return "nothing was written"
+    last = d["sessions"][-1]
+    n = last.get("chunks_computed", 0)
+    return (
+        f"{n} chunk{'s' if n != 1 else ''} computed in this run, {len(d['chunks'])} in {out} in all: "
+        "run the same command again to resume"
+    )
+
+
 def _stored_rows(out: Path, trial: int) -> tuple[dict[str, dict[str, Any]], str]:
     """The rows of `trial` in a sweep's folder, by controller: from the chunk that holds it
     (the last written, if chunks of several trial counts hold it), and where they are."""
-    import pyarrow.parquet as pq
-
     d = read_manifest(out)
     holding = [c for c in d["log"] if c["trials"][0] <= trial < c["trials"][1] and (out / c["file"]).is_file()]
     if not holding:
         return {}, ""
     c = holding[-1]
-    rows = [r for r in pq.read_table(out / c["file"]).to_pylist() if r["trial"] == trial]
+    rows = [r for r in _read_chunk(out, c).to_pylist() if r["trial"] == trial]
     return {r["controller"]: r for r in rows}, str(out / c["file"])
 
 
@@ -798,13 +1149,13 @@ def _only_trial(spec: Spec, a: argparse.Namespace) -> int:
     stored: dict[str, dict[str, Any]] = {}
     where = ""
     if (out / "manifest.json").exists():
-        key = read_manifest(out).get("key")
-        own = _bundle(spec, _dist(spec, a.dist))["key"]
-        if key != own:
+        d = read_manifest(out)
+        own = _bundle(spec, _dist(spec, a.dist))
+        if d.get("key") != own["key"]:
             raise SweepError(
-                f"{out} holds the rows of another spec, seed or set of files (manifest key {str(key)[:12]}, "
-                f"this spec {own[:12]}): there is nothing to compare trial {a.only_trial} with; "
-                "give the --out of this spec's sweep"
+                f"{out} holds the rows of {_what_changed(d, own['key_parts'])} (manifest key "
+                f"{str(d.get('key'))[:12]}, this run {own['key'][:12]}): there is nothing to compare "
+                f"trial {a.only_trial} with; give the --out of this spec's sweep"
             )
         stored, where = _stored_rows(out, a.only_trial)
         if not stored:

@@ -21,6 +21,12 @@
 //! refuses is never run, and counts as a failed step. The plant starts from rest at
 //! its `theta0` (0 by default): a recording that does not start at rest at that angle
 //! needs `theta0` fitted too, or trimming.
+//!
+//! The standard errors take the recorded current as exact: a measured current's own
+//! noise (1 mA RMS puts the truth some 17 standard errors from h) is not in them. The
+//! report says so beside every interval, with the noise [`current_noise`] sees, and
+//! [`Setup::bootstrap`] refits propagate it. The fit keeps to a budget of plant runs and
+//! seconds ([`lm::Options`]) and reports its progress.
 
 use std::time::Instant;
 
@@ -59,6 +65,8 @@ pub struct Setup {
     pub plant: Plant,
     pub free: Vec<Free>,
     pub lm: lm::Options,
+    /// Refits for the errors-in-variables bootstrap (0: none), see [`calibrate`].
+    pub bootstrap: usize,
 }
 
 impl Setup {
@@ -74,7 +82,8 @@ impl Setup {
             return Err("name at least one parameter to fit".into());
         }
         let mut free: Vec<Free> = Vec::new();
-        for &name in names {
+        // `--fit "h, cp"` splits into "h" and " cp".
+        for name in names.iter().map(|n| n.trim()).filter(|n| !n.is_empty()) {
             let v = real_parameter(name)?;
             if free.iter().any(|f| f.name == name) {
                 return Err(format!("{name} is named twice in the parameters to fit"));
@@ -122,6 +131,7 @@ impl Setup {
             plant,
             free,
             lm: lm::Options::default(),
+            bootstrap: 0,
         })
     }
 
@@ -148,8 +158,12 @@ pub struct Fitted {
     /// The further uncertainty from the plant's piecewise-smooth output (see `lm`), not
     /// in `std_error`: an estimate, from the spread of the smoothing step's targets.
     pub roughness_error: f64,
-    /// Both together: sqrt(std_error² + roughness_error²).
+    /// Both together: sqrt(std_error² + roughness_error²). Like `std_error`, it takes
+    /// the recorded current as exact.
     pub total_error: f64,
+    /// With a bootstrap: the spread of the refits with the current's estimated noise
+    /// and the angle's residual noise laid on again (None without one).
+    pub bootstrap_error: Option<f64>,
     pub lower: f64,
     pub upper: f64,
     pub at_bound: bool,
@@ -180,6 +194,14 @@ pub struct Calibration {
     pub fit_time_s: f64,
     /// Relative step of the finite-difference Jacobian.
     pub fd_step: f64,
+    /// The fit stopped on its budget (model runs or seconds), not on convergence.
+    pub out_of_budget: bool,
+    /// The current's own noise (A RMS), estimated from its second differences.
+    pub current_noise_a: f64,
+    /// What the intervals assume about the current (printed beside each one).
+    pub uncertainty_assumes: String,
+    /// Refits in the bootstrap (0: none).
+    pub bootstrap_refits: usize,
     /// The fitted plant's angle at every sample (deg); not in the JSON.
     #[serde(skip)]
     pub fitted_angle: Vec<f64>,
@@ -193,6 +215,125 @@ impl Calibration {
 
 /// Fit the free parameters to the recording.
 pub fn calibrate(rec: &Recording, setup: &Setup) -> Result<Calibration, String> {
+    calibrate_with_progress(rec, setup, &mut |_| {})
+}
+
+/// The current's white noise (A RMS) from its second differences, robustly (the MAD, so
+/// steps of the excitation do not count): var(Δ²e) = 6σ² for white e, and a smooth
+/// excitation's Δ² is far below a sensor's noise at a few ms.
+pub fn current_noise(u: &[f64]) -> f64 {
+    let mut d: Vec<f64> = u
+        .windows(3)
+        .map(|w| (w[2] - 2.0 * w[1] + w[0]).abs())
+        .collect();
+    if d.is_empty() {
+        return 0.0;
+    }
+    d.sort_by(f64::total_cmp);
+    1.4826 * d[d.len() / 2] / 6f64.sqrt()
+}
+
+/// Fewer bootstrap refits give a spread too noisy to report.
+pub const MIN_REFITS: usize = 10;
+
+/// A current noise below this (A RMS) is not mentioned: a smooth excitation's own
+/// curvature gives about 5e-8 A at 5 ms.
+pub const NOISE_SEEN: f64 = 1e-6;
+
+/// [`calibrate`], telling `progress` what it does (one line each: the time of one plant
+/// run and the budget, every accepted step, each bootstrap refit).
+///
+/// The standard errors take the recorded current as exact. With `setup.bootstrap` > 0,
+/// an errors-in-variables bootstrap follows: each refit fits a recording made with the
+/// fitted plant from the recorded current, the angle given white noise at the residual
+/// RMS and the current white noise at [`current_noise`], and the spread of the refits is
+/// `bootstrap_error`.
+pub fn calibrate_with_progress(
+    rec: &Recording,
+    setup: &Setup,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Calibration, String> {
+    if (1..MIN_REFITS).contains(&setup.bootstrap) {
+        return Err(format!(
+            "a bootstrap of {} refits: its spread needs at least {MIN_REFITS}",
+            setup.bootstrap
+        ));
+    }
+    let mut cal = fit_once(rec, setup, progress)?;
+    let sigma_u = current_noise(&rec.current);
+    cal.current_noise_a = sigma_u;
+    cal.uncertainty_assumes = if setup.bootstrap > 0 {
+        format!("bootstrap: current noise {:.2e} A RMS propagated", sigma_u)
+    } else {
+        if sigma_u > NOISE_SEEN {
+            format!(
+                "exact current assumed; its own noise is {sigma_u:.2e} A RMS, not in the interval: use --bootstrap"
+            )
+        } else {
+            format!("exact current assumed; no noise seen in it (below {NOISE_SEEN:e} A RMS)")
+        }
+    };
+    if setup.bootstrap == 0 {
+        return Ok(cal);
+    }
+    let fitted = setup.plant_at(&cal.parameters.iter().map(|p| p.value).collect::<Vec<_>>())?;
+    let mut boot = setup.clone();
+    boot.bootstrap = 0;
+    boot.lm.smoothing_probes = 0;
+    for (f, p) in boot.free.iter_mut().zip(&cal.parameters) {
+        f.start = p.value;
+    }
+    boot.plant = fitted;
+    let mut rng = crate::synth::Rng::new(0x5eed);
+    let clean = fitted.run(&rec.current, rec.ts)?;
+    let mut draws: Vec<Vec<f64>> = Vec::new();
+    for b in 0..setup.bootstrap {
+        let mut r = rec.clone();
+        r.angle = clean
+            .iter()
+            .map(|a| a + cal.residual_rms_deg * rng.normal())
+            .collect();
+        r.current = rec
+            .current
+            .iter()
+            .map(|u| (u + sigma_u * rng.normal()).max(0.0))
+            .collect();
+        match fit_once(&r, &boot, &mut |_| {}) {
+            Ok(c) => {
+                progress(&format!(
+                    "bootstrap refit {}/{}: {}",
+                    b + 1,
+                    setup.bootstrap,
+                    c.parameters
+                        .iter()
+                        .map(|p| format!("{} = {:.6}", p.name, p.value))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ));
+                draws.push(c.parameters.iter().map(|p| p.value).collect());
+            }
+            Err(e) => progress(&format!("bootstrap refit {}: failed: {e}", b + 1)),
+        }
+    }
+    let m = draws.len();
+    if m < 2 {
+        return Err("the bootstrap failed: fewer than 2 refits succeeded".into());
+    }
+    cal.bootstrap_refits = m;
+    for (i, p) in cal.parameters.iter_mut().enumerate() {
+        // The refits' RMS distance from the value they were made with (spread and bias),
+        // with the roughness, which the refits do not see (no smoothing step).
+        let ms = draws.iter().map(|d| (d[i] - p.value).powi(2)).sum::<f64>() / m as f64;
+        p.bootstrap_error = Some((ms + p.roughness_error.powi(2)).sqrt());
+    }
+    Ok(cal)
+}
+
+fn fit_once(
+    rec: &Recording,
+    setup: &Setup,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Calibration, String> {
     let n = rec.len();
     let np = setup.free.len();
     if n < 10 * (np + 1) {
@@ -215,7 +356,29 @@ pub fn calibrate(rec: &Recording, setup: &Setup) -> Result<Calibration, String> 
     let lo: Vec<f64> = setup.free.iter().map(|f| f.lo).collect();
     let hi: Vec<f64> = setup.free.iter().map(|f| f.hi).collect();
     let start_ssr: f64 = residuals(&p0)?.iter().map(|r| r * r).sum();
-    let o = lm::fit(&mut residuals, &p0, &lo, &hi, &setup.lm)?;
+    let one_run = t0.elapsed().as_secs_f64();
+    progress(&format!(
+        "one plant run of {n} samples takes {one_run:.3} s; budget {} runs or {} s (about {:.1} s at most)",
+        setup.lm.max_evaluations,
+        setup.lm.max_seconds,
+        (one_run * setup.lm.max_evaluations as f64).min(setup.lm.max_seconds)
+    ));
+    let names: Vec<&str> = setup.free.iter().map(|f| f.name.as_str()).collect();
+    let o = lm::fit_with_progress(&mut residuals, &p0, &lo, &hi, &setup.lm, &mut |g| {
+        let vals: Vec<String> = names
+            .iter()
+            .zip(g.p)
+            .map(|(k, v)| format!("{k} = {v:.6}"))
+            .collect();
+        progress(&format!(
+            "iteration {:>3}: RMS {:.5} deg, {} ({} runs, {:.1} s)",
+            g.iteration,
+            (g.ssr / n as f64).sqrt(),
+            vals.join(", "),
+            g.evaluations,
+            g.elapsed_s
+        ))
+    })?;
     let fit_time_s = t0.elapsed().as_secs_f64();
     let dof = n - np;
     // σ² = SSR/(n − p) and cov = σ²·(JᵀJ)⁻¹, J the finite-difference Jacobian at the optimum.
@@ -246,6 +409,7 @@ pub fn calibrate(rec: &Recording, setup: &Setup) -> Result<Calibration, String> 
             std_error: se[i],
             roughness_error: o.roughness[i],
             total_error: se[i].hypot(o.roughness[i]),
+            bootstrap_error: None,
             lower: f.lo,
             upper: f.hi,
             at_bound: o.at_bound[i],
@@ -267,6 +431,10 @@ pub fn calibrate(rec: &Recording, setup: &Setup) -> Result<Calibration, String> 
         lm_values: o.p_lm,
         fit_time_s,
         fd_step: setup.lm.fd_step,
+        out_of_budget: o.out_of_budget,
+        current_noise_a: 0.0,
+        uncertainty_assumes: String::new(),
+        bootstrap_refits: 0,
         fitted_angle,
     })
 }
@@ -293,6 +461,22 @@ pub fn parse_bounds(s: &str) -> Result<Vec<(String, f64, f64)>, String> {
             let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
             let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
             Ok((name.trim().to_owned(), lo, hi))
+        })
+        .collect()
+}
+
+/// "Ta=295.15,k_s=200" as name-value pairs (for `--fix` and `--start`; FMU units).
+pub fn parse_assignments(s: &str, what: &str) -> Result<Vec<(String, f64)>, String> {
+    s.split(',')
+        .map(str::trim)
+        .filter(|x| !x.is_empty())
+        .map(|item| {
+            let bad = || {
+                format!("{what} \"{item}\": write name=value in the FMU's units, e.g. Ta=295.15")
+            };
+            let (name, v) = item.split_once('=').ok_or_else(bad)?;
+            let v: f64 = v.trim().parse().map_err(|_| bad())?;
+            Ok((name.trim().to_owned(), v))
         })
         .collect()
 }

@@ -10,11 +10,34 @@ use crate::nominal::{self, Options};
 use crate::plant::Plant;
 use crate::plot::{self, Curve, Panel};
 
-fn checks(plant: &Plant) -> Result<Checks, String> {
+/// How to read a recording, beyond the defaults.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Reading {
+    /// Set negative currents down to −clip_negative A to 0 (0: refuse them).
+    pub clip_negative: f64,
+    /// Resample timestamp jitter onto the uniform grid.
+    pub resample: bool,
+}
+
+fn checks(plant: &Plant, r: &Reading) -> Result<Checks, String> {
+    if !(r.clip_negative.is_finite() && (0.0..=0.05).contains(&r.clip_negative)) {
+        return Err(format!(
+            "--clip-negative {}: give a tolerance in A between 0 and 0.05 (a sensor's offset, not a signal)",
+            r.clip_negative
+        ));
+    }
     Ok(Checks {
         i_max: plant.get("i_max")?,
+        clip_negative: r.clip_negative,
+        resample: r.resample,
         ..Checks::default()
     })
+}
+
+fn notes(s: &mut String, rec: &Recording) {
+    for n in &rec.notes {
+        let _ = writeln!(s, "  note: {n}");
+    }
 }
 
 fn write(path: &Path, text: &str) -> Result<(), String> {
@@ -27,12 +50,24 @@ fn mkdir(out: &Path) -> Result<(), String> {
 
 /// The nominal model of a recording: writes `nominal_model.json` and `nominal_model.png`.
 pub fn identify(csv: &Path, out_dir: &Path, lambda: f64, discard: f64) -> Result<String, String> {
-    let rec = Recording::load(csv, &checks(&Plant::new())?)?;
+    identify_with(csv, out_dir, lambda, discard, &Reading::default())
+}
+
+/// [`identify`] with the reading options.
+pub fn identify_with(
+    csv: &Path,
+    out_dir: &Path,
+    lambda: f64,
+    discard: f64,
+    reading: &Reading,
+) -> Result<String, String> {
+    let rec = Recording::load(csv, &checks(&Plant::new(), reading)?)?;
     let m = nominal::identify(&rec, &Options { lambda, discard })?;
     mkdir(out_dir)?;
     let mut json = serde_json::to_value(&m).map_err(|e| e.to_string())?;
     json["model"] = "d3theta/dt3 = a0 + a1*theta + a2*dtheta/dt + a3*d2theta/dt2 + g_hat*u, theta in deg, u in A".into();
     json["source"] = csv.display().to_string().into();
+    json["reading_notes"] = rec.notes.clone().into();
     let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n";
     write(&out_dir.join("nominal_model.json"), &text)?;
     let err: Vec<f64> = m
@@ -78,6 +113,7 @@ pub fn identify(csv: &Path, out_dir: &Path, lambda: f64, discard: f64) -> Result
         rec.ts,
         m.regression_samples
     );
+    notes(&mut s, &rec);
     let _ = writeln!(
         s,
         "  a0 = {:.7}  a1 = {:.7}  a2 = {:.7}  a3 = {:.7}  g_hat = {:.7}",
@@ -100,6 +136,9 @@ pub fn identify(csv: &Path, out_dir: &Path, lambda: f64, discard: f64) -> Result
         "  regression residual RMS {:.4} deg/s^3; open-loop simulation RMSE {:.4} deg",
         m.regression_residual_rms, m.simulation_rmse
     );
+    for w in &m.warnings {
+        let _ = writeln!(s, "  WARNING: {w}");
+    }
     let _ = write!(
         s,
         "  wrote {}",
@@ -123,10 +162,89 @@ pub fn calibrate(
     fit: &[&str],
     bounds: &[(String, f64, f64)],
 ) -> Result<String, String> {
-    let plant = Plant::new();
-    let setup = Setup::new(plant, fit, bounds)?;
-    let rec = Recording::load(csv, &checks(&plant)?)?;
-    let cal = calibrate::calibrate(&rec, &setup)?;
+    calibrate_with(
+        csv,
+        out_dir,
+        &Calibrating {
+            fit: fit.iter().map(|s| s.to_string()).collect(),
+            bounds: bounds.to_vec(),
+            ..Calibrating::default()
+        },
+        &mut |_| {},
+    )
+}
+
+/// Everything `smafmu calibrate` takes besides the recording and the folder.
+#[derive(Clone, Debug, Default)]
+pub struct Calibrating {
+    pub fit: Vec<String>,
+    pub bounds: Vec<(String, f64, f64)>,
+    /// Plant parameters held at these values (not fitted), FMU units.
+    pub fix: Vec<(String, f64)>,
+    /// Start values of fitted parameters, FMU units.
+    pub start: Vec<(String, f64)>,
+    pub reading: Reading,
+    /// Budget: model runs and seconds (None: the defaults of [`crate::lm::Options`]).
+    pub max_evaluations: Option<usize>,
+    pub max_seconds: Option<f64>,
+    /// Refits of the errors-in-variables bootstrap (0: none).
+    pub bootstrap: usize,
+}
+
+/// [`calibrate`] with every option; `progress` gets a line per step of the fit.
+pub fn calibrate_with(
+    csv: &Path,
+    out_dir: &Path,
+    opt: &Calibrating,
+    progress: &mut dyn FnMut(&str),
+) -> Result<String, String> {
+    let fit: Vec<&str> = opt
+        .fit
+        .iter()
+        .map(|s| s.trim())
+        .filter(|s| !s.is_empty())
+        .collect();
+    let bounds = &opt.bounds;
+    let mut plant = Plant::new();
+    for (name, v) in &opt.fix {
+        if fit.contains(&name.as_str()) {
+            return Err(format!(
+                "--fix {name}={v}: {name} is also among the parameters to fit (--start sets where its fit begins)"
+            ));
+        }
+        crate::plant::real_parameter(name)?;
+        plant
+            .set(name, *v)
+            .map_err(|e| format!("--fix {name}={v}: {e}"))?;
+    }
+    for (name, v) in &opt.start {
+        if !fit.contains(&name.as_str()) {
+            return Err(format!(
+                "--start {name}={v}: {name} is not among the parameters to fit (--fix holds a parameter at a value)"
+            ));
+        }
+        plant
+            .set(name, *v)
+            .map_err(|e| format!("--start {name}={v}: {e}"))?;
+    }
+    let mut setup = Setup::new(plant, &fit, bounds)?;
+    if let Some(e) = opt.max_evaluations {
+        setup.lm.max_evaluations = e;
+    }
+    if let Some(t) = opt.max_seconds {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(format!(
+                "--max-seconds {t}: must be a positive number of seconds"
+            ));
+        }
+        setup.lm.max_seconds = t;
+    }
+    setup.bootstrap = opt.bootstrap;
+    let rec = Recording::load(csv, &checks(&plant, &opt.reading)?)?;
+    for n in &rec.notes {
+        progress(&format!("note: {n}"));
+    }
+    let cal = calibrate::calibrate_with_progress(&rec, &setup, progress)?;
     mkdir(out_dir)?;
     write(
         &out_dir.join("calibrated.ssv"),
@@ -134,6 +252,8 @@ pub fn calibrate(
     )?;
     let mut json = serde_json::to_value(&cal).map_err(|e| e.to_string())?;
     json["source"] = csv.display().to_string().into();
+    json["reading_notes"] = rec.notes.clone().into();
+    json["fixed"] = serde_json::to_value(&opt.fix).map_err(|e| e.to_string())?;
     let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n";
     write(&out_dir.join("calibration.json"), &text)?;
     let err: Vec<f64> = cal
@@ -147,7 +267,13 @@ pub fn calibrate(
     let fitted: Vec<String> = cal
         .parameters
         .iter()
-        .map(|p| format!("{} = {:.6} ± {:.2e}", p.name, p.value, p.std_error))
+        .map(|p| match p.bootstrap_error {
+            Some(b) => format!("{} = {:.6} ± {:.2e} (bootstrap)", p.name, p.value, b),
+            None => format!(
+                "{} = {:.6} ± {:.2e} (exact current assumed)",
+                p.name, p.value, p.std_error
+            ),
+        })
         .collect();
     plot::panels(
         &out_dir.join("calibration.png"),
@@ -193,16 +319,28 @@ pub fn calibrate(
         cal.refused,
         cal.stop
     );
-    for p in &cal.parameters {
+    notes(&mut s, &rec);
+    if cal.out_of_budget {
         let _ = writeln!(
             s,
-            "  {:<10} {:>14.6} ± {:<10.3e} {:<10} (roughness ± {:.1e}, together ± {:.1e}; start {}, bounds [{}, {}]{})",
+            "  WARNING: the fit ran out of its budget and did not converge (raise --max-evaluations or --max-seconds)"
+        );
+    }
+    for p in &cal.parameters {
+        let boot = p
+            .bootstrap_error
+            .map(|b| format!(", bootstrap ± {b:.1e}"))
+            .unwrap_or_default();
+        let _ = writeln!(
+            s,
+            "  {:<10} {:>14.6} ± {:<10.3e} {:<10} (roughness ± {:.1e}, together ± {:.1e}{boot}; {}; start {}, bounds [{}, {}]{})",
             p.name,
             p.value,
             p.std_error,
             p.unit,
             p.roughness_error,
             p.total_error,
+            cal.uncertainty_assumes,
             p.start,
             p.lower,
             p.upper,

@@ -45,6 +45,20 @@ pub struct Options {
     pub ftol: f64,
     /// Probe points per side and parameter of the final smoothing step (0: no step).
     pub smoothing_probes: usize,
+    /// Budget: the fit stops (and says so) after this many model runs ...
+    pub max_evaluations: usize,
+    /// ... or this many seconds, whichever comes first.
+    pub max_seconds: f64,
+}
+
+/// Where the fit is, after each accepted step (for progress output).
+#[derive(Clone, Debug)]
+pub struct Progress<'a> {
+    pub iteration: usize,
+    pub evaluations: usize,
+    pub ssr: f64,
+    pub p: &'a [f64],
+    pub elapsed_s: f64,
 }
 
 impl Default for Options {
@@ -55,6 +69,8 @@ impl Default for Options {
             xtol: 1e-6,
             ftol: 1e-10,
             smoothing_probes: 8,
+            max_evaluations: 2000,
+            max_seconds: 600.0,
         }
     }
 }
@@ -84,6 +100,8 @@ pub struct Outcome {
     /// model's output (the spread of the smoothing step's targets; zero without it).
     /// Not included in the standard errors of the Jacobian formula.
     pub roughness: Vec<f64>,
+    /// The fit stopped on its budget, not on convergence.
+    pub out_of_budget: bool,
 }
 
 /// Standard errors σ·sqrt(diag((JᵀJ)⁻¹)) with σ² = ssr/(n − p), if JᵀJ is invertible.
@@ -177,6 +195,19 @@ pub fn fit<R: Residuals>(
     hi: &[f64],
     opt: &Options,
 ) -> Result<Outcome, String> {
+    fit_with_progress(f, p0, lo, hi, opt, &mut |_| {})
+}
+
+/// [`fit`], calling `progress` at the start and after every accepted step.
+pub fn fit_with_progress<R: Residuals>(
+    f: &mut R,
+    p0: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    opt: &Options,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Outcome, String> {
+    let t0 = std::time::Instant::now();
     let n = p0.len();
     let mut c = Counter {
         f,
@@ -193,7 +224,15 @@ pub fn fit<R: Residuals>(
     let mut iterations = 0;
     let stop;
     let mut jac = jacobian(&mut c, &p, &r, lo, hi, opt.fd_step)?;
+    let mut out_of_budget = false;
     'outer: loop {
+        progress(&Progress {
+            iteration: iterations,
+            evaluations: c.evaluations,
+            ssr,
+            p: &p,
+            elapsed_s: t0.elapsed().as_secs_f64(),
+        });
         if iterations >= opt.max_iterations {
             stop = format!("{} iterations without convergence", opt.max_iterations);
             break;
@@ -207,6 +246,15 @@ pub fn fit<R: Residuals>(
             .map(|x| x.max(1e-12 * dmax).max(f64::MIN_POSITIVE));
         let fd = steps(&p, lo, hi, opt.fd_step);
         loop {
+            let (e, t) = (c.evaluations, t0.elapsed().as_secs_f64());
+            if e >= opt.max_evaluations || t >= opt.max_seconds {
+                stop = format!(
+                    "OUT OF BUDGET after {e} model runs and {t:.1} s (budget {} runs, {} s): not converged, the values are where the fit stopped",
+                    opt.max_evaluations, opt.max_seconds
+                );
+                out_of_budget = true;
+                break 'outer;
+            }
             let mut m = a.clone();
             for i in 0..n {
                 m[(i, i)] += mu * d[i];
@@ -263,7 +311,13 @@ pub fn fit<R: Residuals>(
         }
     }
     let p_lm = p.clone();
-    let sm = smooth(&mut c, &jac, &p, ssr, lo, hi, opt.smoothing_probes);
+    // Past the budget, the smoothing step's probes would spend more of it.
+    let probes = if out_of_budget {
+        0
+    } else {
+        opt.smoothing_probes
+    };
+    let sm = smooth(&mut c, &jac, &p, ssr, lo, hi, probes);
     if let Some((q, rq)) = sm.moved {
         p = q;
         ssr = rq.norm_squared();
@@ -283,6 +337,7 @@ pub fn fit<R: Residuals>(
         p_lm,
         smoothing: sm.what,
         roughness: sm.spread,
+        out_of_budget,
     })
 }
 

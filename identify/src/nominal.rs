@@ -141,6 +141,9 @@ pub struct Nominal {
     /// Samples in the regression (the first one's index, and how many).
     pub first_regression_sample: usize,
     pub regression_samples: usize,
+    /// What the user should know before using the model: unstable poles, a poor
+    /// open-loop fit (each says why). Empty when none applies.
+    pub warnings: Vec<String>,
     /// The open-loop simulated angle at every sample (deg); not written to the JSON.
     #[serde(skip)]
     pub simulated: Vec<f64>,
@@ -184,6 +187,20 @@ pub fn identify(rec: &Recording, opt: &Options) -> Result<Nominal, String> {
     )?;
     let ts = rec.ts;
     let n = rec.len();
+    // The filter must be slow against the sampling, or its states are the samples
+    // themselves and the regression returns zeros (a time column in ms read as s).
+    let nyquist = std::f64::consts::PI / ts;
+    if opt.lambda > MAX_LAMBDA_NYQUIST * nyquist {
+        return Err(format!(
+            "{}: lambda = {} rad/s with Ts = {ts} s: the filter time constant 1/lambda = {} s spans {:.3} samples; \
+             lambda must stay below {MAX_LAMBDA_NYQUIST} of the Nyquist frequency pi/Ts = {nyquist:.4} rad/s. \
+             Is the time column in seconds (a column in ms gives Ts = 5 s for a 200 Hz rig)?",
+            rec.source,
+            opt.lambda,
+            1.0 / opt.lambda,
+            1.0 / (opt.lambda * ts)
+        ));
+    }
     let f = Filter::new(opt.lambda, ts);
     let th = f.apply(&rec.angle, Hold::First);
     let fu = f.apply(&rec.current, Hold::Zero);
@@ -206,15 +223,39 @@ pub fn identify(rec: &Recording, opt: &Options) -> Result<Nominal, String> {
     let resid = &a * &x - &b;
     let regression_residual_rms = (resid.norm_squared() / rows as f64).sqrt();
     let coef = [x[0], x[1], x[2], x[3], x[4]];
+    // An angle that does not move (after the filters' start) leaves nothing to regress.
+    let seen = &rec.angle[k0..];
+    let mean = seen.iter().sum::<f64>() / rows as f64;
+    let still = seen
+        .iter()
+        .all(|x| (x - mean).abs() <= 1e-9 * (1.0 + mean.abs()));
+    if still {
+        return Err(format!(
+            "{}: the angle does not move: it stays at {mean} deg after the discarded {} s, so there is nothing \
+             to identify (an unplugged encoder, or the wrong column?)",
+            rec.source, opt.discard
+        ));
+    }
+    if coef.iter().all(|c| c.abs() < ZERO_COEFFICIENT) || coef[4] == 0.0 {
+        return Err(format!(
+            "{}: the identification found nothing: a0 … g_hat = {coef:?} (all below {ZERO_COEFFICIENT:e}, or no input \
+             gain); the regression target s^3*F*theta has RMS {:.3e} deg/s^3. Check the time unit (s, Ts = {ts} s here), \
+             that the angle moves, and that the current varies",
+            rec.source,
+            (b.norm_squared() / rows as f64).sqrt(),
+        ));
+    }
     let simulated = simulate(rec.angle[0], &rec.current, coef, ts);
     let simulation_rmse = rmse(&simulated, &rec.angle);
+    let p = poles(coef[1], coef[2], coef[3]);
+    let warnings = warnings(&p, simulation_rmse, &rec.angle);
     Ok(Nominal {
         a0: coef[0],
         a1: coef[1],
         a2: coef[2],
         a3: coef[3],
         g_hat: coef[4],
-        poles: poles(coef[1], coef[2], coef[3]),
+        poles: p,
         regression_residual_rms,
         simulation_rmse,
         lambda: opt.lambda,
@@ -222,8 +263,49 @@ pub fn identify(rec: &Recording, opt: &Options) -> Result<Nominal, String> {
         sample_time_s: ts,
         first_regression_sample: k0,
         regression_samples: rows,
+        warnings,
         simulated,
     })
+}
+
+/// λ may be at most this fraction of the Nyquist frequency π/Ts.
+pub const MAX_LAMBDA_NYQUIST: f64 = 0.1;
+/// Coefficients all below this (the printed precision) are no model.
+pub const ZERO_COEFFICIENT: f64 = 5e-8;
+/// An open-loop RMSE above this fraction of the angle's standard deviation is a poor fit.
+pub const POOR_FIT: f64 = 0.25;
+
+fn warnings(poles: &[Pole], sim_rmse: f64, angle: &[f64]) -> Vec<String> {
+    let mut w = Vec::new();
+    let n = angle.len() as f64;
+    let mean = angle.iter().sum::<f64>() / n;
+    let sd = (angle.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / n).sqrt();
+    let unstable: Vec<String> = poles
+        .iter()
+        .filter(|p| p.re > 0.0)
+        .map(|p| format!("{:.4}{:+.4}j", p.re, p.im))
+        .collect();
+    if !unstable.is_empty() {
+        w.push(format!(
+            "the model is unstable: pole(s) {} 1/s have a positive real part, so its open-loop response grows \
+             without bound (a closed-loop design on it may still work; an open-loop prediction will not)",
+            unstable.join(", ")
+        ));
+    }
+    if !sim_rmse.is_finite() || sim_rmse >= sd {
+        w.push(format!(
+            "the open-loop fit is worse than the data's own variance: RMSE {sim_rmse:.4} deg against the angle's \
+             standard deviation {sd:.4} deg (a constant at the mean would do better)"
+        ));
+    } else if sim_rmse > POOR_FIT * sd {
+        w.push(format!(
+            "the open-loop fit is poor: RMSE {sim_rmse:.4} deg is {:.0} % of the angle's standard deviation {sd:.4} deg \
+             (warned above {:.0} %); the linear model does not reproduce this recording open loop",
+            100.0 * sim_rmse / sd,
+            100.0 * POOR_FIT
+        ));
+    }
+    w
 }
 
 /// Roots of s³ − a3·s² − a2·s − a1, the characteristic polynomial of

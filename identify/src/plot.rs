@@ -6,7 +6,8 @@ use std::sync::Once;
 
 use plotters::prelude::*;
 
-fn font() {
+/// Register the embedded font once (every PNG of the project, identify's and the reports').
+pub fn font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         let _ = plotters::style::register_font(
@@ -17,11 +18,13 @@ fn font() {
     });
 }
 
-/// Black for the data, then these for the models.
-const COLORS: [RGBColor; 3] = [
+/// The project's curve colors (black is the data or the reference), for identify's plots
+/// and the reports' alike.
+pub const COLORS: [RGBColor; 4] = [
     RGBColor(200, 30, 30),
     RGBColor(30, 90, 200),
     RGBColor(20, 140, 60),
+    RGBColor(150, 80, 200),
 ];
 
 /// One curve of a panel: label, values (against the panel's time), color (None: black),

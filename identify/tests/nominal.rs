@@ -5,8 +5,10 @@ use identify::nominal::{identify, Options};
 use identify::plant::{Plant, TS};
 use identify::synth::{identification_run, Encoder};
 
-/// a0, a1, a2, a3, ĝ_n as published for this plant (identified on the run below).
+/// a0, a1, a2, a3, ĝ_n as published for this plant (identified on the run below), with
+/// the place of each one's last printed digit (7 significant figures).
 const TABLE: [f64; 5] = [-3.136569, -0.3705965, -2.294459, -0.1393240, 72.57526];
+const LAST_DIGIT: [f64; 5] = [1e-6, 1e-7, 1e-6, 1e-7, 1e-5];
 
 #[test]
 fn reproduces_the_published_coefficients() {
@@ -17,10 +19,21 @@ fn reproduces_the_published_coefficients() {
     assert_eq!(m.first_regression_sample, 400);
     assert_eq!(m.regression_samples, 16001 - 400);
     let names = ["a0", "a1", "a2", "a3", "g_hat"];
-    for ((name, got), want) in names.iter().zip(m.coefficients()).zip(TABLE) {
+    for (((name, got), want), digit) in names
+        .iter()
+        .zip(m.coefficients())
+        .zip(TABLE)
+        .zip(LAST_DIGIT)
+    {
         let rel = (got - want) / want;
         eprintln!("{name}: {got:.9} published {want} relative {rel:+.2e}");
-        assert!(rel.abs() < 1e-4, "{name} = {got}, published {want}");
+        // every printed digit: the published value is the identified one, rounded
+        // (at most 2.2e-7 relative, what the README claims)
+        assert!(
+            (got - want).abs() <= 0.5 * digit * (1.0 + 1e-9),
+            "{name} = {got}, published {want}: not the same to the last printed digit"
+        );
+        assert!(rel.abs() <= 2.2e-7, "{name}: relative {rel:e}");
     }
     // Published poles: 0.011 ± 1.516j and −0.161 (rounded to 3 decimals).
     let p = &m.poles;

@@ -173,6 +173,14 @@ REFUSALS = [
      "connected to controller.current"),
     ("unknown controller", 'controllers = ["ANFTSMC", "ESMC"]', 'controllers = ["ANFTSMC", "PID"]', "controllers",
      '"PID": use ANFTSMC or ESMC'),
+    ("start value on a connected input", '"plant.h" = 120.0', '"plant.current" = 0.1', 'start."plant.current"',
+     "fed by the connection controller.current -> plant.current"),
+    ("misspelt claim metric", 'metric = "peak |e| under the load"', 'metric = "peak |e| under load"',
+     'claim "ANFTSMC holds the angle better under load"', '"peak |e| under load" names no metric row'),
+    ("misspelt exact claim metric", 'metric = "peak |e| under the load"', 'metric = "peak |e| under the |"',
+     'claim "ANFTSMC holds the angle better under load"', '"peak |e| under the" names no metric row'),
+    ("claim with one run", 'controllers = ["ANFTSMC", "ESMC"]', 'controllers = ["ANFTSMC"]', "claim",
+     "a claim compares the first two runs, and this file has 1 run"),
 ]
 
 
@@ -190,7 +198,7 @@ def test_a_mistake_is_refused_with_its_line_and_field(tmp_path, what, old, new, 
         m = re.search(r"line (\d+), field (.+?): ", err)
         assert m and m.group(2) == field, (what, err)
         line = bad.splitlines()[int(m.group(1)) - 1]
-        needle = field.split('"')[1] if '"' in field and not field.startswith(("metric", "stimulus")) else None
+        needle = field.split('"')[1] if '"' in field and not field.startswith(("metric", "stimulus", "claim")) else None
         assert needle is None or needle in line, (what, line)
     else:
         assert re.search(r"line \d+", err), (what, err)
@@ -249,3 +257,73 @@ def test_the_identification_table_takes_a_zero_coefficient(tmp_path):
     assert cells[1] == "0" and cells[3].endswith("(absolute)"), row
     assert float(cells[3].split()[0]) == pytest.approx(float(cells[2]), rel=0.02), row  # printed to 2 digits
     assert "inf" not in row.lower() and "nan" not in row.lower(), row
+
+
+def test_the_line_of_a_window_or_claim_mistake_is_its_own(tmp_path):
+    # the line named is the one to edit, not the metric's or the claim's first line
+    text = documented_example()
+    for old, new, on_line in [('window = ["36 s", "end"]', 'window = ["36 s", "50 s"]', "window = "),
+                              ('metric = "peak |e| under the load"', 'metric = "peak |e| under load"',
+                               'metric = "peak |e| under load"')]:
+        bad = text.replace(old, new, 1)
+        (tmp_path / "my.toml").write_text(bad)
+        r = smafmu_run(tmp_path, "my.toml", "--out", "out")
+        m = re.search(r"line (\d+), field", r.stderr)
+        assert r.returncode != 0 and m, r.stderr
+        assert on_line in bad.splitlines()[int(m.group(1)) - 1], (r.stderr, on_line)
+
+
+RAMP = """
+id = "ramp"
+title = "a ramp of the set point"
+system = "SmaFingerLoop.ssp"
+duration = "3 s"
+
+[[stimulus]]
+target = "controller.theta_ref"
+unit = "deg"
+ramp = { from = "0.5 s", to = "2 s", initial = 5, final = 20 }
+"""
+
+
+def test_a_ramp_stimulus(tmp_path):
+    (tmp_path / "ramp.toml").write_text(RAMP)
+    r = smafmu_run(tmp_path, "ramp.toml", "--out", "out", "--no-plots")
+    assert r.returncode == 0, r.stderr
+    (csv_file,) = (tmp_path / "out").glob("*.csv")
+    c = read_csv(csv_file)
+    k = np.arange(len(c["time"]))
+    want = np.radians(np.clip(5 + 15 * (k - 100) / 300, 5, 20))
+    assert len(k) == 601 and np.max(np.abs(c["controller.theta_ref"] - want)) < 1e-15
+    assert c["controller.theta_ref"][100] == math.radians(5) and c["controller.theta_ref"][400] == math.radians(20)
+    report = (tmp_path / "out" / "REPORT.md").read_text()
+    assert "stimulus controller.theta_ref: `ramp from 5 deg at 0.5 s to 20 deg at 2 s (held before and after)`" \
+        in report, report
+    # its times are events: on the sample grid, and in order
+    for bad, message in [('to = "2 s"', "not a whole number of 5 ms steps"), ('from = "0.5 s", to = "2 s"', "from < to")]:
+        replaced = RAMP.replace(bad, {'to = "2 s"': 'to = "2.0025 s"'}.get(bad, 'from = "2 s", to = "0.5 s"'))
+        (tmp_path / "bad.toml").write_text(replaced)
+        r = smafmu_run(tmp_path, "bad.toml", "--out", "bad")
+        assert r.returncode != 0 and message in r.stderr and 'field stimulus "controller.theta_ref"' in r.stderr, r.stderr
+
+
+def test_a_users_claims_are_claims_and_the_papers_are_the_papers(user_run, tmp_path):
+    _, out, _, r, _ = user_run
+    report = (out / "REPORT.md").read_text()
+    assert "| claim | metric | in this simulation |" in report and "the paper reports" not in report
+    shipped = ROOT / "packaging" / "experiments" / "finger" / "exp_b.toml"
+    r2 = smafmu_run(tmp_path, shipped, "--out", "out", "--no-plots")
+    assert r2.returncode == 0, r2.stderr
+    assert "| the paper reports | metric | in this simulation |" in (tmp_path / "out" / "REPORT.md").read_text()
+    # one file, two runs: counted in words that fit
+    assert "running 1 experiment file of my" in r.stdout and "2 runs in" in r.stdout, r.stdout
+    assert "running 1 experiment file of finger" in r2.stdout, r2.stdout
+
+
+def test_outside_the_checkout_the_refusal_suggests_dist(tmp_path):
+    # the default --dist is dist/ of the working directory, which a user's folder lacks
+    (tmp_path / "my.toml").write_text(documented_example())
+    r = subprocess.run([str(SMAFMU), "run", "my.toml", "--out", "out"], cwd=tmp_path, capture_output=True, text=True)
+    assert r.returncode != 0 and re.search(r"my\.toml: line \d+, field system: ", r.stderr), r.stderr
+    assert '"SmaFingerLoop.ssp" is not in dist' in r.stderr and "pass --dist" in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists()

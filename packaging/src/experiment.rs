@@ -92,6 +92,18 @@ pub struct StimulusSpec {
     pub pulses: Option<Vec<PulseSpec>>,
     pub sinusoid: Option<SinusoidSpec>,
     pub table: Option<TableSpec>,
+    pub ramp: Option<RampSpec>,
+}
+
+#[derive(Deserialize, Debug, Clone)]
+#[serde(deny_unknown_fields)]
+pub struct RampSpec {
+    /// `initial` up to `from`, a straight line to `final` at `to`, `final` after.
+    pub from: Quantity,
+    pub to: Quantity,
+    pub initial: f64,
+    #[serde(rename = "final")]
+    pub final_value: f64,
 }
 
 #[derive(Deserialize, Debug, Clone)]
@@ -206,6 +218,18 @@ pub fn line_of(text: &str, needle: &str) -> String {
         .position(|l| l.contains(needle))
         .map(|i| format!("line {}", i + 1))
         .unwrap_or_else(|| "(no line)".into())
+}
+
+/// As `line_of`, for the first line with `needle` at or after the first line with
+/// `anchor` (a field inside the table that `anchor` opens, such as a metric's window).
+pub fn line_after(text: &str, anchor: &str, needle: &str) -> String {
+    let start = text.lines().position(|l| l.contains(anchor)).unwrap_or(0);
+    text.lines()
+        .enumerate()
+        .skip(start)
+        .find(|(_, l)| l.contains(needle))
+        .map(|(i, _)| format!("line {}", i + 1))
+        .unwrap_or_else(|| line_of(text, anchor))
 }
 
 /// "5 deg" → (5, Some("deg")); 5 → (5, None).
@@ -522,16 +546,24 @@ impl Experiment {
                     before: t.before,
                 });
             }
+            if let Some(r) = &s.ramp {
+                shapes.push(Shape::Ramp {
+                    from: sample(&r.from, ts).map_err(err)?,
+                    to: sample(&r.to, ts).map_err(err)?,
+                    initial: r.initial,
+                    last: r.final_value,
+                });
+            }
             let shape = match shapes.len() {
                 1 => shapes.pop().unwrap(),
                 0 => {
                     return Err(err(
-                        "give one of constant, steps, pulses, sinusoid, table".into()
+                        "give one of constant, steps, pulses, sinusoid, table, ramp".into(),
                     ))
                 }
                 _ => {
                     return Err(err(
-                        "give only one of constant, steps, pulses, sinusoid, table".into(),
+                        "give only one of constant, steps, pulses, sinusoid, table, ramp".into(),
                     ))
                 }
             };
@@ -551,13 +583,26 @@ impl Experiment {
             if m.window.is_some() && m.windows.is_some() {
                 return Err(err("give window or windows, not both".into()));
             }
+            // a window's mistake is on its own line, below the metric's name
+            let werr = |e: String| {
+                let key = if m.window.is_some() {
+                    "window"
+                } else {
+                    "windows"
+                };
+                format!(
+                    "{}: {}, field {field}: {e}",
+                    path.display(),
+                    line_after(&text, &needle, key)
+                )
+            };
             for w in m.window.iter().chain(m.windows.iter().flatten()) {
                 let (a, b) = (
-                    finite_seconds(&w[0]).map_err(err)?,
-                    seconds(&w[1]).map_err(err)?,
+                    finite_seconds(&w[0]).map_err(werr)?,
+                    seconds(&w[1]).map_err(werr)?,
                 );
                 if !(a < b && (b <= duration + 1e-12 || b.is_infinite())) {
-                    return Err(err(format!(
+                    return Err(werr(format!(
                         "window [{a} s, {b} s) must satisfy from < to <= duration ({duration} s), or end at \"end\""
                     )));
                 }
@@ -681,6 +726,41 @@ impl Experiment {
             }
             _ => None,
         };
+        // a claim whose metric names no row would read "n/a" after the whole run
+        let n = (duration / ts).round() as usize + 1;
+        let rows: Vec<String> = metrics.iter().flat_map(|m| m.row_names(ts, n)).collect();
+        for c in &f.claim {
+            let needle = format!("metric = \"{}\"", c.metric);
+            let found = match c.metric.strip_suffix(" |") {
+                Some(exact) => rows.iter().any(|r| r == exact),
+                None => rows.iter().any(|r| r.starts_with(&c.metric)),
+            };
+            if !found {
+                let have = if rows.is_empty() {
+                    "the file has no metrics".to_string()
+                } else {
+                    format!("its metrics' rows are: {}", rows.join("; "))
+                };
+                return Err(at(
+                    &format!("claim \"{}\"", c.text),
+                    &needle,
+                    format!(
+                        "\"{}\" names no metric row ({have}); a claim names a row or the start of one",
+                        c.metric.trim_end_matches(" |")
+                    ),
+                ));
+            }
+        }
+        if !f.claim.is_empty() && runs.len() < 2 && !observers_kind {
+            return Err(at(
+                "claim",
+                "[[claim]]",
+                format!(
+                    "a claim compares the first two runs, and this file has {} run: add controllers or variants",
+                    runs.len()
+                ),
+            ));
+        }
         let hand = f.kind.as_deref() == Some("hand");
         if let Some(k) = &f.kind {
             if k != "observers" && k != "hand" {
@@ -696,6 +776,13 @@ impl Experiment {
             .and_then(|s| s.to_str())
             .unwrap_or("")
             .to_owned();
+        if !system.exists() {
+            return Err(at(
+                "system",
+                "system",
+                missing_system(&f.system, &system, dist),
+            ));
+        }
         let targets = Targets::of(&system).map_err(|e| at("system", "system", e))?;
         targets.check_file(&f, &at)?;
         Ok(Experiment {
@@ -720,6 +807,29 @@ impl Experiment {
             settings,
         })
     }
+}
+
+/// Why `system` (the file's `name`) is not there, and where it may be: a bare name is
+/// looked up in `--dist`, whose default `dist` is relative to the working directory, so
+/// a run outside the checkout needs `--dist`.
+fn missing_system(name: &str, system: &Path, dist: &Path) -> String {
+    if name.contains('/') {
+        return format!(
+            "{} does not exist (a system with a / is relative to the experiment file's folder)",
+            system.display()
+        );
+    }
+    let built = crate::package::workspace_root().join("dist");
+    let hint = if built.join(name).exists() && built.canonicalize().ok() != dist.canonicalize().ok()
+    {
+        format!("pass --dist {}", built.display())
+    } else {
+        "pass --dist with the folder that holds the built systems (`smafmu build` writes them to dist/ of the checkout)".to_string()
+    };
+    format!(
+        "\"{name}\" is not in {} (a bare system name is looked up in --dist, default dist/ of the working directory): {hint}",
+        dist.display()
+    )
 }
 
 /// The variables of a system's components, to check every name a file gives before
@@ -820,6 +930,12 @@ impl Targets {
             return Err(format!(
                 "\"{target}\" is {} {causality} and cannot be given a value (only parameters and inputs)",
                 if causality.starts_with(['a', 'e', 'i', 'o', 'u']) { "an" } else { "a" }
+            ));
+        }
+        // a connection overwrites an input's start value before the first step
+        if let Some((_, from)) = self.connected.iter().find(|(to, _)| to == target) {
+            return Err(format!(
+                "\"{target}\" is fed by the connection {from} -> {target}: a start value would be overwritten by it"
             ));
         }
         if v.integer.is_some() {

@@ -16,14 +16,7 @@ use crate::report::{cell, fmt};
 use crate::runner::Run;
 use crate::systems::FINGERS;
 
-const POSTURES: [&str; 6] = [
-    "open",
-    "pointing",
-    "OK",
-    "cylindrical grip",
-    "spherical grip",
-    "precision grip",
-];
+use sma_physics::POSTURE_NAMES as POSTURES;
 
 fn name(list: &[&'static str], code: i64) -> &'static str {
     usize::try_from(code)

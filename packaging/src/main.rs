@@ -40,10 +40,10 @@ enum Cmd {
         /// The system: an .ssp archive, a folder with SystemStructure.ssd, an .ssd file, or one .fmu.
         system: PathBuf,
         /// End time in s (default: the system's DefaultExperiment stopTime).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = positive_seconds)]
         stop: Option<f64>,
         /// Base communication step in s (default: the system's).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = positive_seconds)]
         step: Option<f64>,
         /// component.variable=value before initialization; the value may carry a unit
         /// ("plant.theta0=5 deg", "ctrl_*.kind=1", "controller.use_prefilter=false").
@@ -98,11 +98,18 @@ enum Cmd {
         #[arg(long, default_value = "results/identify")]
         out: PathBuf,
         /// Filter bandwidth in rad/s.
-        #[arg(long, default_value_t = 10.0)]
+        #[arg(long, default_value_t = 10.0, allow_negative_numbers = true, value_parser = positive_rate)]
         lambda: f64,
         /// Seconds at the start left out of the regression.
-        #[arg(long, default_value_t = 2.0)]
+        #[arg(long, default_value_t = 2.0, allow_negative_numbers = true, value_parser = non_negative_seconds)]
         discard: f64,
+        /// Set negative currents down to this many A below 0 to 0 (a sensor's offset at
+        /// 0 A); reported. Default: refused.
+        #[arg(long, value_name = "A", default_value_t = 0.0)]
+        clip_negative: f64,
+        /// Resample timestamp jitter (up to a quarter step) onto the uniform grid; reported.
+        #[arg(long)]
+        resample: bool,
     },
     /// Fit plant parameters to a recording with the plant FMU's own model: calibrated.ssv
     /// (an SSP parameter set), calibration.json and a plot.
@@ -119,16 +126,74 @@ enum Cmd {
         /// h=20:500,cp=300:2000.
         #[arg(long)]
         bounds: Option<String>,
+        /// Plant parameters held at these values, not fitted (FMU units): Ta=295.15.
+        #[arg(long)]
+        fix: Option<String>,
+        /// Start values of fitted parameters (FMU units): h=100.
+        #[arg(long)]
+        start: Option<String>,
+        /// As for identify.
+        #[arg(long, value_name = "A", default_value_t = 0.0)]
+        clip_negative: f64,
+        /// As for identify.
+        #[arg(long)]
+        resample: bool,
+        /// Budget: stop the fit after this many plant runs (default 2000).
+        #[arg(long)]
+        max_evaluations: Option<usize>,
+        /// Budget: stop the fit after this many seconds (default 600).
+        #[arg(long)]
+        max_seconds: Option<f64>,
+        /// Refits of an errors-in-variables bootstrap (the current's own noise and the
+        /// angle's laid on again), for intervals that do not assume an exact current; 0 or
+        /// at least 10.
+        #[arg(long, default_value_t = 0)]
+        bootstrap: usize,
     },
     /// A long random closed loop (default 1 simulated hour): NaN, time, memory, digest.
     Soak {
         #[arg(long, default_value = "dist")]
         dist: PathBuf,
-        #[arg(long, default_value_t = 3600.0)]
+        #[arg(long, default_value_t = 3600.0, allow_negative_numbers = true, value_parser = positive_seconds)]
         seconds: f64,
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
+}
+
+/// A numeric option in `unit`, finite and > 0 (or >= 0 with `zero_ok`). Negative numbers
+/// reach this (`allow_negative_numbers`) so that `--stop -1` is told why, not "unexpected
+/// argument"; `what` names the rule ("a time must be").
+fn number(s: &str, unit: &str, what: &str, zero_ok: bool) -> Result<f64, String> {
+    let x: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("\"{s}\" is not a number of {unit}"))?;
+    if !x.is_finite() || x < 0.0 || (x == 0.0 && !zero_ok) {
+        let rule = if zero_ok { ">= 0" } else { "> 0" };
+        return Err(format!("{s} {unit}: {what} finite and {rule}"));
+    }
+    Ok(x)
+}
+
+/// A time option: seconds, > 0.
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    number(s, "s", "a time must be", false)
+}
+
+/// A bandwidth option: rad/s, > 0.
+fn positive_rate(s: &str) -> Result<f64, String> {
+    number(s, "rad/s", "a bandwidth must be", false)
+}
+
+/// A duration that may be zero (seconds left out).
+fn non_negative_seconds(s: &str) -> Result<f64, String> {
+    number(s, "s", "must be", true)
+}
+
+/// "1 experiment file", "2 experiment files".
+fn count(n: usize, what: &str) -> String {
+    format!("{n} {what}{}", if n == 1 { "" } else { "s" })
 }
 
 /// "name=value[ unit]" as a start value.
@@ -231,8 +296,8 @@ fn run_set(
         .collect::<Result<Vec<_>, _>>()?;
     prepare_out(&out, overwrite)?;
     println!(
-        "running {} experiment files of {set} into {}",
-        exps.len(),
+        "running {} of {set} into {}",
+        count(exps.len(), "experiment file"),
         out.display()
     );
     let t0 = std::time::Instant::now();
@@ -246,8 +311,8 @@ fn run_set(
         wall,
     )?;
     println!(
-        "  {} runs in {wall:.2} s; wrote {}",
-        outcomes.iter().map(|o| o.runs.len()).sum::<usize>(),
+        "  {} in {wall:.2} s; wrote {}",
+        count(outcomes.iter().map(|o| o.runs.len()).sum::<usize>(), "run"),
         out.join("REPORT.md").display()
     );
     Ok(out)
@@ -285,9 +350,7 @@ fn main() -> ExitCode {
                 let (k, v) = c
                     .split_once('=')
                     .ok_or_else(|| format!("--component-step {c}: write component=step"))?;
-                let h: f64 = v.parse().map_err(|_| {
-                    format!("--component-step {c}: the step is a number of seconds")
-                })?;
+                let h = positive_seconds(v).map_err(|e| format!("--component-step {c}: {e}"))?;
                 spec.component_steps.push((k.to_owned(), h));
             }
             let t0 = std::time::Instant::now();
@@ -356,16 +419,51 @@ fn main() -> ExitCode {
             out,
             lambda,
             discard,
-        } => identify::cli::identify(&data, &out, lambda, discard).map(|s| println!("{s}")),
+            clip_negative,
+            resample,
+        } => identify::cli::identify_with(
+            &data,
+            &out,
+            lambda,
+            discard,
+            &identify::cli::Reading {
+                clip_negative,
+                resample,
+            },
+        )
+        .map(|s| println!("{s}")),
         Cmd::Calibrate {
             data,
             fit,
             out,
             bounds,
+            fix,
+            start,
+            clip_negative,
+            resample,
+            max_evaluations,
+            max_seconds,
+            bootstrap,
         } => (|| {
-            let bounds = identify::calibrate::parse_bounds(bounds.as_deref().unwrap_or(""))?;
-            let fit: Vec<&str> = fit.iter().map(String::as_str).collect();
-            println!("{}", identify::cli::calibrate(&data, &out, &fit, &bounds)?);
+            let assign = |s: &Option<String>, what| {
+                identify::calibrate::parse_assignments(s.as_deref().unwrap_or(""), what)
+            };
+            let opt = identify::cli::Calibrating {
+                fit,
+                bounds: identify::calibrate::parse_bounds(bounds.as_deref().unwrap_or(""))?,
+                fix: assign(&fix, "--fix")?,
+                start: assign(&start, "--start")?,
+                reading: identify::cli::Reading {
+                    clip_negative,
+                    resample,
+                },
+                max_evaluations,
+                max_seconds,
+                bootstrap,
+            };
+            // Progress on stderr, so that stdout keeps only the report.
+            let s = identify::cli::calibrate_with(&data, &out, &opt, &mut |l| eprintln!("{l}"))?;
+            println!("{s}");
             Ok(())
         })(),
         Cmd::Soak {

@@ -2,7 +2,6 @@
 //! no system font library is needed).
 
 use std::path::Path;
-use std::sync::Once;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -13,23 +12,7 @@ use cosim::Results;
 use crate::experiment::{Experiment, PanelSpec};
 use crate::runner::{file_label, Run};
 
-pub const COLORS: [RGBColor; 4] = [
-    RGBColor(200, 30, 30),
-    RGBColor(30, 90, 200),
-    RGBColor(20, 140, 60),
-    RGBColor(150, 80, 200),
-];
-
-pub fn font() {
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
-        let _ = plotters::style::register_font(
-            "sans-serif",
-            FontStyle::Normal,
-            dejavu::sans::regular(),
-        );
-    });
-}
+pub use identify::plot::{font, COLORS};
 
 /// One curve: label, x, y, color index (None = black reference).
 pub struct Curve<'a> {

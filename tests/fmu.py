@@ -105,6 +105,7 @@ class Instance:
         self.s.instantiate(callbacks=cb, loggingOn=logging_on)
         if categories is not None:
             self.s.setDebugLogging(True, categories)
+        self.t0 = 0.0
         self.t = 0.0
         self.k = 0
 
@@ -153,14 +154,20 @@ class Instance:
         self.s.enterInitializationMode()
         self.set(**params)
         self.s.exitInitializationMode()
+        self.t0 = start
         self.t = start
         self.k = 0
         return self
 
     def step(self, h=TS):
+        """One fmi2DoStep of h from the current time; time is start + k·h, counted from the
+        last change of h (as the FMUs count it), never a running sum."""
+        if h != getattr(self, "_h", h):
+            self.t0, self.k = self.t, 0
+        self._h = h
         self.s.doStep(self.t, h)
         self.k += 1
-        self.t = self.k * h
+        self.t = self.t0 + self.k * h
 
     def raw(self, fname, *args) -> int:
         """Call an FMI function by name and return its status (no exception). Functions

@@ -11,7 +11,7 @@ import pytest
 from fmu import DIST, ERROR, OK, TS, WARNING, Fmu
 
 ACTUATOR = DIST / "SmaWireActuator.fmu"
-OUTPUTS = ["F_wire", "T_wire", "R_m", "sigma"]
+OUTPUTS = ["F_wire", "T_wire", "R_m", "sigma", "sigma_trial"]
 
 
 def ready():
@@ -54,18 +54,16 @@ def test_a_wire_pushed_into_compression_goes_slack_and_comes_back():
 def test_nan_and_absurd_tendon_motion_are_refused(name, value):
     inst = ready()
     assert step(inst, x_tendon=1e-4, v_tendon=0.0, current=0.1) == OK
+    before = inst.get(name)
     assert inst.raw_set_real(name, value) == ERROR
     msg = inst.messages()
     assert name in msg, msg
+    # on this instance, the refused value was never taken (fmi2GetReal is allowed in the error state)
+    assert inst.get(name) == before == (1e-4 if name == "x_tendon" else 0.0 if name == "v_tendon" else 0.1)
     # the instance is now in the error state, and says how to go on
     assert inst.raw_do_step(inst.t, TS) == ERROR
     last = inst.messages().splitlines()[-1]
     assert "fmi2Reset" in last and "fmi2FreeInstance" in last, last
-    inst.free()
-    # a fresh instance: the refused value was never taken
-    inst = ready()
-    assert step(inst, x_tendon=1e-4, v_tendon=0.0, current=0.1) == OK
-    assert inst.get(name) == (1e-4 if name == "x_tendon" else 0.0 if name == "v_tendon" else 0.1)
     inst.free()
 
 
@@ -83,6 +81,7 @@ def test_large_legal_motion_warns_and_stays_finite():
 def test_no_input_sequence_makes_an_output_nan():
     rng = np.random.default_rng(20261216)
     inst = ready()
+    area = math.pi * inst.get("d") ** 2 / 4
     for k in range(2000):
         x = float(rng.uniform(-1.0, 1.0)) if k % 50 == 0 else float(rng.normal(0, 1e-3))
         v = float(rng.uniform(-100.0, 100.0)) if k % 37 == 0 else float(rng.normal(0, 0.05))
@@ -91,5 +90,12 @@ def test_no_input_sequence_makes_an_output_nan():
         assert status in (OK, WARNING), (k, inst.messages().splitlines()[-1:])
         values = inst.get_reals(OUTPUTS)
         assert all(math.isfinite(v) for v in values), (k, values)
-        assert values[0] >= 0.0 and values[3] >= 0.0 and 0.0 <= values[2] <= 1.0
+        f, _, r, sigma, trial = values
+        # F >= 0, sigma >= 0 and R in [0, 1] hold by construction (a max and a clamp); what
+        # can fail is how they are made: sigma is the taut trial stress or 0, and F is sigma times
+        # the wire's area
+        taut = inst.get("taut")
+        assert (taut and sigma == trial) or (not taut and sigma == 0.0 and trial <= 0.0), (k, taut, sigma, trial)
+        assert f == pytest.approx(sigma * area, rel=1e-12, abs=0.0), (k, f, sigma)
+        assert 0.0 <= r <= 1.0
     inst.free()

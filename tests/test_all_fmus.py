@@ -83,7 +83,11 @@ def legal_value(v, rng):
     if lo is not None and hi is not None:
         return rng.uniform(lo, hi)
     x = start * rng.uniform(0.5, 1.5) if start != 0 else rng.uniform(0.0, 1.0)
-    return min(max(x, lo if lo is not None else x), hi if hi is not None else x)
+    if lo is not None:
+        x = max(x, lo)
+    if hi is not None:
+        x = min(x, hi)
+    return x
 
 
 def read_all(inst):
@@ -145,7 +149,7 @@ def test_state_carries_every_variable_while_stepping(path):
     blob = a.s.serializeFMUstate(a.s.getFMUstate())
     b = f.instance("b")
     b.s.setFMUstate(b.s.deSerializeFMUstate(blob))
-    b.t, b.k = a.t, a.k
+    b.t0, b.t, b.k = a.t0, a.t, a.k
     got = read_all(b)
     diff = [n for n in want if want[n] != got[n]]
     assert not diff, f"{path.stem}: these variables do not survive an FMU state: {diff}"

@@ -326,10 +326,20 @@ def test_bad_steps_and_values(path):
                 st2 = raw.call("fmi2ExitInitializationMode")
                 if st2 == OK:
                     for k in range(20):
+                        seen = len(raw.i.log)
                         st3 = raw.call("fmi2DoStep", C.c_double(k * TS), C.c_double(TS), 1)
-                        assert st3 in (OK, WARNING, ERROR)
+                        said = [(s_, m) for s_, _, m in raw.i.log[seen:]]
+                        # every status but OK is explained by a message of its own status:
+                        # a warning says what it clipped or crossed, an error why it stopped
+                        assert st3 in (OK, WARNING, ERROR), (v.name, bad, st3)
+                        if st3 != OK:
+                            assert any(s_ == st3 for s_, _ in said), (v.name, bad, st3, said)
                         if st3 == ERROR:
+                            why = " ".join(m for s_, m in said if s_ == ERROR)
+                            assert "fmi2DoStep" in why and ("finite" in why or v.name in why), (v.name, bad, why)
+                            COUNTS["absurd values refused by a step"] += 1
                             break
+                        COUNTS[f"absurd value steps with status {st3}"] += 1
                     out = (C.c_double * 1)()
                     assert raw.call("fmi2GetReal", (C.c_uint * 1)(0), C.c_size_t(1), out) == OK
                     assert math.isfinite(out[0]), (v.name, bad)
@@ -486,6 +496,9 @@ def test_a_logger_that_calls_back_into_the_instance_is_refused_cleanly(path):
     st = lib.fmi2SetDebugLogging(C.c_void_p(inst.s.component), 1, 1, (C.c_char_p * 1)(b"nope"))
     assert st == ERROR and inner and all(s == ERROR for s in inner), inner
     inst._logger_hook = None
+    # the ignored free is not silent: the outer call said so before it returned
+    assert "fmi2FreeInstance was called during fmi2SetDebugLogging" in inst.messages(ERROR)
+    assert "ignored" in inst.messages(ERROR)
     # the outer call completed normally and the instance is alive and usable
     assert inst.raw("fmi2Reset") == OK
     inst.init()

@@ -64,7 +64,7 @@ def scripted_run(kind, mode, n=400):
 
 def check_table():
     out = {}
-    for line in (HERE / "data/check_values_8_2.tsv").read_text().splitlines():
+    for line in (HERE / "data/check_values_9_controller.tsv").read_text().splitlines():
         if line.startswith("#"):
             continue
         c = line.split("\t")
@@ -74,7 +74,7 @@ def check_table():
 
 @pytest.mark.parametrize("case", [("ANFTSMC", "pre-filter"), ("ANFTSMC", "bypass"), ("ESMC", "pre-filter"),
                                   ("ESMC", "bypass")], ids=lambda c: "/".join(c))
-def test_check_values_8_2_through_fmi(case):
+def test_controller_check_values_through_fmi(case):
     rows = scripted_run(*case)
     worst = 0.0
     for k, want in check_table()[case]:
@@ -239,10 +239,14 @@ def test_refused_parameters_name_the_rule():
 @pytest.mark.parametrize("kind", ["ANFTSMC", "ESMC"])
 def test_closed_loop_tracks_20_deg_within_1_deg_after_15_s(kind):
     res = Master(DIST / "SmaFingerLoop.ssp").run(20.0, [("controller.kind", KINDS[kind], None)], [],
-                                                ["plant.theta", "controller.current"])
+                                                ["plant.theta", "controller.current", "controller.u_raw"])
     late = np.degrees(res["plant.theta"][3000:])
     err = np.max(np.abs(late - 20.0))
     print(f"{kind}: max |theta - 20 deg| over 15-20 s = {err:.4f} deg")
     assert err < 1.0
-    u = res["controller.current"]
-    assert np.all(np.isfinite(u)) and u.min() >= 0 and u.max() <= 0.4
+    # u in [0, 0.4] holds by construction (the clip); what can fail is the relation: u is
+    # exactly clip(u_raw), with u_raw finite, and the run exercises the clip
+    u, raw = res["controller.current"], res["controller.u_raw"]
+    assert np.all(np.isfinite(raw))
+    assert np.array_equal(u, np.minimum(np.maximum(raw, 0.0), 0.4))
+    assert ((raw > 0.4) | (raw < 0.0)).any()

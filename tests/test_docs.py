@@ -13,12 +13,14 @@ from fmu import ALL_FMUS, ROOT
 # the name of the specification this project was written from, which users do not have
 # (spelled in two halves so that this file does not name it)
 OUTSIDE = "MODEL" + "_SPEC"
-TEXT = re.compile(r"\.(rs|py|toml|html|sh|md|txt|yml|yaml|cfg)$")
 
 
 def tracked():
-    out = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
-    return [ROOT / f for f in out.split() if TEXT.search(f) and (ROOT / f).exists()]
+    """Every tracked text file (any file without a NUL byte: data tables, C sources, XML and
+    system files too, not a list of suffixes that a new kind of file slips past)."""
+    out = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    files = [ROOT / f for f in out.split("\0") if f and (ROOT / f).is_file()]
+    return [p for p in files if b"\0" not in p.read_bytes()]
 
 
 def sections():

@@ -21,7 +21,7 @@ HERE = pathlib.Path(__file__).parent
 
 def check_rows():
     rows = []
-    for line in (HERE / "data/check_values_8_1.tsv").read_text().splitlines():
+    for line in (HERE / "data/check_values_9_plant.tsv").read_text().splitlines():
         if not line.startswith("#"):
             rows.append([float(x) for x in line.split("\t")])
     return rows
@@ -38,7 +38,7 @@ def test_fmu_is_reproducible_and_complete():
         assert info.date_time == (1980, 1, 1, 0, 0, 0)
 
 
-def test_simulate_fmu_reproduces_check_values_8_1():
+def test_simulate_fmu_reproduces_the_plant_check_values():
     sig = np.array(
         [(0.0, 0.25), (2.0 - 1e-9, 0.25), (2.0, 0.0), (6.0, 0.0)],
         dtype=[("time", np.float64), ("current", np.float64)],

@@ -864,40 +864,130 @@ pub fn assert_concurrent_equals_sequential(n: usize, f: fn(usize) -> Vec<f64>) {
     );
 }
 
+/// Every FMU's concurrency test, from its fuzz target: `n` instances, each driven by its
+/// own pseudo-random inputs (every Real, Integer and Boolean input, inside the tame ranges,
+/// new values every 20 steps), stepped at the first good step size, on `n` threads at once,
+/// give bit for bit what they give one after another; every output of every step is
+/// compared, and the instances must differ.
+pub fn assert_concurrent_instances_independent(target: &Target, n: usize, steps: usize) {
+    let of = |c: Causality, t: VarType| -> Vec<usize> {
+        (0..target.vars.len())
+            .filter(|&i| target.vars[i].causality == c && target.vars[i].ty == t)
+            .collect()
+    };
+    let types = [VarType::Real, VarType::Integer, VarType::Boolean];
+    let ins: Vec<Vec<usize>> = types.iter().map(|&t| of(Causality::Input, t)).collect();
+    let outs: Vec<Vec<usize>> = types.iter().map(|&t| of(Causality::Output, t)).collect();
+    let vrs = |idx: &[usize]| -> Vec<u32> { idx.iter().map(|&i| target.vars[i].vr).collect() };
+    let (in_vrs, out_vrs): (Vec<Vec<u32>>, Vec<Vec<u32>>) = (
+        ins.iter().map(|v| vrs(v)).collect(),
+        outs.iter().map(|v| vrs(v)).collect(),
+    );
+    let h = target.good_steps[0];
+    let run = |inst: usize| -> Vec<u64> {
+        let mut x =
+            0x9E37_79B9_7F4A_7C15u64 ^ (inst as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03);
+        let mut rnd = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let api = target.api;
+        let mut seen = Vec::with_capacity(steps * 8);
+        let (mut r, mut iv, mut b) = (Vec::new(), Vec::new(), Vec::new());
+        // SAFETY: the target's own exported functions, with arrays of the lengths passed.
+        unsafe {
+            let (c, _cb) = ready(&api, &format!("{}-{inst}", target.name), &[]);
+            for k in 0..steps {
+                if k % 20 == 0 {
+                    r = ins[0]
+                        .iter()
+                        .map(|&i| target.tame_value(i, rnd()))
+                        .collect::<Vec<f64>>();
+                    iv = ins[1]
+                        .iter()
+                        .map(|&i| target.tame_value(i, rnd()) as i32)
+                        .collect::<Vec<i32>>();
+                    b = ins[2]
+                        .iter()
+                        .map(|&i| target.tame_value(i, rnd()) as i32)
+                        .collect::<Vec<i32>>();
+                }
+                assert_eq!(
+                    (api.set_real)(c, in_vrs[0].as_ptr(), r.len(), r.as_ptr()),
+                    OK
+                );
+                assert_eq!(
+                    (api.set_integer)(c, in_vrs[1].as_ptr(), iv.len(), iv.as_ptr()),
+                    OK
+                );
+                assert_eq!(
+                    (api.set_boolean)(c, in_vrs[2].as_ptr(), b.len(), b.as_ptr()),
+                    OK
+                );
+                assert!((api.do_step)(c, k as f64 * h, h, 1) <= WARNING);
+                let mut fr = vec![0.0; out_vrs[0].len()];
+                let mut fi = vec![0; out_vrs[1].len()];
+                let mut fb = vec![0; out_vrs[2].len()];
+                assert_eq!(
+                    (api.get_real)(c, out_vrs[0].as_ptr(), fr.len(), fr.as_mut_ptr()),
+                    OK
+                );
+                assert_eq!(
+                    (api.get_integer)(c, out_vrs[1].as_ptr(), fi.len(), fi.as_mut_ptr()),
+                    OK
+                );
+                assert_eq!(
+                    (api.get_boolean)(c, out_vrs[2].as_ptr(), fb.len(), fb.as_mut_ptr()),
+                    OK
+                );
+                seen.extend(fr.iter().map(|v| v.to_bits()));
+                seen.extend(fi.iter().chain(&fb).map(|&v| v as u64));
+            }
+            (api.free_instance)(c);
+        }
+        seen
+    };
+    assert!(
+        !outs.iter().all(|o| o.is_empty()),
+        "{}: no output to compare",
+        target.name
+    );
+    let sequential: Vec<Vec<u64>> = (0..n).map(&run).collect();
+    let run = &run;
+    let concurrent: Vec<Vec<u64>> = std::thread::scope(|s| {
+        let hs: Vec<_> = (0..n).map(|i| s.spawn(move || run(i))).collect();
+        hs.into_iter().map(|t| t.join().unwrap()).collect()
+    });
+    for i in 0..n {
+        assert!(
+            sequential[i] == concurrent[i],
+            "{} instance {i}: the concurrent run differs from the sequential one",
+            target.name
+        );
+    }
+    assert!(
+        (0..n).all(|i| (0..i).all(|j| sequential[i] != sequential[j])),
+        "{}: the instances must differ to prove independence",
+        target.name
+    );
+}
+
 const CHILD_ENV: &str = "SMAFMU_FUZZ_CHILD";
 /// Seconds of fuzzing per child process.
 const SLICE_S: f64 = 15.0;
 
-/// The fuzz test of a model crate: fuzz for SMAFMU_FUZZ_SECONDS (default 60) in child
-/// processes of this test binary, count the ones that crash (die from a signal), record
-/// the counts in target/conformance/fuzz-<name>.json, and require no fmi2Fatal, no crash
-/// and no disagreement with the oracle.
-pub fn fuzz_test(target: Target, target_dir: &str) {
-    if let Ok(spec) = std::env::var(CHILD_ENV) {
-        // child: "<first batch> <seconds> <progress file>"
-        let mut it = spec.split(' ');
-        let first: u64 = it.next().and_then(|x| x.parse().ok()).unwrap();
-        let seconds: f64 = it.next().and_then(|x| x.parse().ok()).unwrap();
-        let file = it.next().unwrap().to_owned();
-        let tmp = format!("{file}.tmp");
-        run(&target, seconds, 64, first, |c| {
-            // written after each batch, so a crash loses only the batch it happened in
-            std::fs::write(&tmp, c.to_lines()).unwrap();
-            std::fs::rename(&tmp, &file).unwrap();
-        });
-        return;
-    }
-    let seconds: f64 = std::env::var("SMAFMU_FUZZ_SECONDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(60.0);
-    let dir = format!("{target_dir}/conformance");
-    std::fs::create_dir_all(&dir).unwrap();
-    let progress = format!("{dir}/fuzz-{}.progress", target.name);
+/// What one lane of fuzzing children did: counts, children, crashed batches with signals.
+type Lane = (Counts, u64, Vec<(u64, i32)>);
+
+/// One lane of child processes for `seconds` of wall time.
+fn fuzz_lane(target: &Target, dir: &str, lane: usize, seconds: f64) -> Lane {
+    let progress = format!("{dir}/fuzz-{}-{lane}.progress", target.name);
     let exe = std::env::current_exe().unwrap();
     let t0 = std::time::Instant::now();
     let mut total = Counts::default();
-    let mut first = 0u64;
+    let mut first = (lane as u64) << 40;
     let mut children = 0u64;
     let mut crashed_batches = Vec::new();
     while children == 0 || t0.elapsed().as_secs_f64() < seconds {
@@ -939,7 +1029,64 @@ pub fn fuzz_test(target: Target, target_dir: &str) {
         }
     }
     let _ = std::fs::remove_file(&progress);
-    let json = to_json(target.name, &total, t0.elapsed().as_secs_f64(), children);
+    (total, children, crashed_batches)
+}
+
+/// The fuzz test of a model crate: fuzz for SMAFMU_FUZZ_SECONDS (default 60) in child
+/// processes of this test binary, count the ones that crash (die from a signal), record
+/// the counts in target/conformance/fuzz-<name>.json, and require no fmi2Fatal, no crash
+/// and no disagreement with the oracle.
+pub fn fuzz_test(target: Target, target_dir: &str) {
+    if let Ok(spec) = std::env::var(CHILD_ENV) {
+        // child: "<first batch> <seconds> <progress file>"
+        let mut it = spec.split(' ');
+        let first: u64 = it.next().and_then(|x| x.parse().ok()).unwrap();
+        let seconds: f64 = it.next().and_then(|x| x.parse().ok()).unwrap();
+        let file = it.next().unwrap().to_owned();
+        let tmp = format!("{file}.tmp");
+        run(&target, seconds, 64, first, |c| {
+            // written after each batch, so a crash loses only the batch it happened in
+            std::fs::write(&tmp, c.to_lines()).unwrap();
+            std::fs::rename(&tmp, &file).unwrap();
+        });
+        return;
+    }
+    let seconds: f64 = std::env::var("SMAFMU_FUZZ_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(60.0);
+    let dir = format!("{target_dir}/conformance");
+    std::fs::create_dir_all(&dir).unwrap();
+    // SMAFMU_FUZZ_SECONDS is CPU time: on a machine with two cores two lanes of children
+    // fuzz at once, each for half the time, so the calls are those of one lane for all of
+    // it in half the wall time. Lane L numbers its batches from L·2^40 (disjoint seeds).
+    let lanes = std::thread::available_parallelism().map_or(1, |n| n.get().min(2));
+    let t0 = std::time::Instant::now();
+    let per_lane = seconds / lanes as f64;
+    let runs: Vec<Lane> = std::thread::scope(|s| {
+        let hs: Vec<_> = (0..lanes)
+            .map(|lane| {
+                let (target, dir) = (&target, &dir);
+                s.spawn(move || fuzz_lane(target, dir, lane, per_lane))
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let mut total = Counts::default();
+    let mut children = 0u64;
+    let mut crashed_batches = Vec::new();
+    for (c, n, crashed) in runs {
+        total.merge(&c);
+        children += n;
+        crashed_batches.extend(crashed);
+    }
+    // seconds of fuzzing summed over the lanes (CPU time), comparable with one lane's wall time
+    let json = to_json(
+        target.name,
+        &total,
+        t0.elapsed().as_secs_f64() * lanes as f64,
+        children,
+    );
     print!("{json}");
     std::fs::write(format!("{dir}/fuzz-{}.json", target.name), json).unwrap();
     assert!(

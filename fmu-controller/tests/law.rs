@@ -78,10 +78,10 @@ fn check(got: f64, want: f64, what: &str, worst: &mut f64) {
 }
 
 #[test]
-fn check_values_8_2() {
+fn controller_check_values() {
     let mut worst = 0.0;
     let mut rows = 0;
-    for row in table("check_values_8_2.tsv") {
+    for row in table("check_values_9_controller.tsv") {
         let (kind, mode, k) = (&row[0], &row[1], row[2].parse::<usize>().unwrap());
         let v: Vec<f64> = row[3..].iter().map(|s| s.parse().unwrap()).collect();
         let c = run(kind, mode)[k];
@@ -99,7 +99,7 @@ fn check_values_8_2() {
         }
         rows += 1;
     }
-    for row in table("check_values_8_2_parts.tsv") {
+    for row in table("check_values_9_controller_parts.tsv") {
         let (kind, mode, k) = (&row[0], &row[1], row[2].parse::<usize>().unwrap());
         let v: Vec<f64> = row[3..].iter().map(|s| s.parse().unwrap()).collect();
         let d = run(kind, mode)[k].diag;
@@ -202,6 +202,18 @@ fn spow_and_sgn() {
     assert!((spow(-2.0, 2.8) + 2f64.powf(2.8)).abs() < 1e-15);
     assert_eq!(sgn(0.0), 0.0);
     assert_eq!(sgn(-3.0), -1.0);
+    // the law's form x·|x|^(β−1) agrees with spow to rounding, across the errors a finger sees
+    for &x in &[-400.0, -3.7, -1e-3, 1e-9, 0.2, 7.5, 360.0] {
+        for &b in &[1.4, 2.15, 2.8] {
+            let shared = x * sma_physics::math::powf(f64::abs(x), b - 1.0);
+            assert!(
+                (shared - spow(x, b)).abs() <= 4.0 * f64::EPSILON * spow(x, b).abs(),
+                "{x} {b}"
+            );
+        }
+    }
+    // the boundary layer's constant is the bits of tanh(1) the law computed before
+    assert_eq!(TANH_1.to_bits(), sma_physics::math::tanh(1.0).to_bits());
 }
 
 /// No NaN for any finite input, including errors of exactly zero.

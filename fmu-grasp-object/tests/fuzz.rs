@@ -4,9 +4,8 @@
 use fmi2::Model;
 use fmu_grasp_object::GraspObject;
 
-#[test]
-fn call_sequences_agree_with_the_state_machine() {
-    let target = fmi2_testkit::fuzz::Target {
+fn target() -> fmi2_testkit::fuzz::Target {
+    fmi2_testkit::fuzz::Target {
         name: "GraspObject",
         test_name: "call_sequences_agree_with_the_state_machine",
         api: fmi2_testkit::api!(fmu_grasp_object),
@@ -21,8 +20,19 @@ fn call_sequences_agree_with_the_state_machine() {
                 [(t, -0.5, 1.0), (w, -5.0, 5.0)]
             }))
             .collect(),
-    };
-    fmi2_testkit::fuzz::fuzz_test(target, concat!(env!("CARGO_MANIFEST_DIR"), "/../target"));
+    }
+}
+
+#[test]
+fn call_sequences_agree_with_the_state_machine() {
+    fmi2_testkit::fuzz::fuzz_test(target(), concat!(env!("CARGO_MANIFEST_DIR"), "/../target"));
+}
+
+/// Five instances on five threads, each with its own inputs: bit for bit their results
+/// one after another.
+#[test]
+fn five_instances_on_five_threads_equal_sequential_ones() {
+    fmi2_testkit::fuzz::assert_concurrent_instances_independent(&target(), 5, 2000);
 }
 
 #[test]

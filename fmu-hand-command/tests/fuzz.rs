@@ -4,9 +4,8 @@
 use fmi2::Model;
 use fmu_hand_command::HandCommand;
 
-#[test]
-fn call_sequences_agree_with_the_state_machine() {
-    let target = fmi2_testkit::fuzz::Target {
+fn target() -> fmi2_testkit::fuzz::Target {
+    fmi2_testkit::fuzz::Target {
         name: "HandCommand",
         test_name: "call_sequences_agree_with_the_state_machine",
         api: fmi2_testkit::api!(fmu_hand_command),
@@ -28,8 +27,19 @@ fn call_sequences_agree_with_the_state_machine() {
                 })
             }))
             .collect(),
-    };
-    fmi2_testkit::fuzz::fuzz_test(target, concat!(env!("CARGO_MANIFEST_DIR"), "/../target"));
+    }
+}
+
+#[test]
+fn call_sequences_agree_with_the_state_machine() {
+    fmi2_testkit::fuzz::fuzz_test(target(), concat!(env!("CARGO_MANIFEST_DIR"), "/../target"));
+}
+
+/// Five instances on five threads, each with its own inputs: bit for bit their results
+/// one after another.
+#[test]
+fn five_instances_on_five_threads_equal_sequential_ones() {
+    fmi2_testkit::fuzz::assert_concurrent_instances_independent(&target(), 5, 2000);
 }
 
 #[test]

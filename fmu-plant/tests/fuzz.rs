@@ -2,9 +2,8 @@
 //! FMI 2.0 Co-Simulation state machine (fmi2_testkit::fuzz). About 60 s by default;
 //! SMAFMU_FUZZ_SECONDS sets the budget.
 
-#[test]
-fn call_sequences_agree_with_the_state_machine() {
-    let target = fmi2_testkit::fuzz::Target {
+fn target() -> fmi2_testkit::fuzz::Target {
+    fmi2_testkit::fuzz::Target {
         name: "SmaFingerPlant",
         test_name: "call_sequences_agree_with_the_state_machine",
         api: fmi2_testkit::api!(fmu_plant),
@@ -21,8 +20,19 @@ fn call_sequences_agree_with_the_state_machine() {
             ("theta0", 0.0, 0.1),
             ("n_sub", 2.0, 8.0),
         ],
-    };
-    fmi2_testkit::fuzz::fuzz_test(target, concat!(env!("CARGO_MANIFEST_DIR"), "/../target"));
+    }
+}
+
+#[test]
+fn call_sequences_agree_with_the_state_machine() {
+    fmi2_testkit::fuzz::fuzz_test(target(), concat!(env!("CARGO_MANIFEST_DIR"), "/../target"));
+}
+
+/// Five instances on five threads, each with its own inputs: bit for bit their results
+/// one after another.
+#[test]
+fn five_instances_on_five_threads_equal_sequential_ones() {
+    fmi2_testkit::fuzz::assert_concurrent_instances_independent(&target(), 5, 2000);
 }
 
 #[test]

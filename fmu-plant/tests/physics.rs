@@ -35,7 +35,7 @@ fn open_loop(n_steps: usize, current: impl Fn(usize) -> f64) -> Vec<SmaFingerPla
 }
 
 #[test]
-fn check_values_8_1() {
+fn plant_check_values() {
     let rows: [(f64, f64, f64, f64, f64, f64, bool); 6] = [
         (
             0.5,

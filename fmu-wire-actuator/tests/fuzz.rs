@@ -4,9 +4,8 @@
 use fmi2::Model;
 use fmu_wire_actuator::SmaWireActuator;
 
-#[test]
-fn call_sequences_agree_with_the_state_machine() {
-    let target = fmi2_testkit::fuzz::Target {
+fn target() -> fmi2_testkit::fuzz::Target {
+    fmi2_testkit::fuzz::Target {
         name: "SmaWireActuator",
         test_name: "call_sequences_agree_with_the_state_machine",
         api: fmi2_testkit::api!(fmu_wire_actuator),
@@ -20,8 +19,19 @@ fn call_sequences_agree_with_the_state_machine() {
             ("v_tendon", -0.05, 0.05),
             ("n_sub", 1.0, 8.0),
         ],
-    };
-    fmi2_testkit::fuzz::fuzz_test(target, concat!(env!("CARGO_MANIFEST_DIR"), "/../target"));
+    }
+}
+
+#[test]
+fn call_sequences_agree_with_the_state_machine() {
+    fmi2_testkit::fuzz::fuzz_test(target(), concat!(env!("CARGO_MANIFEST_DIR"), "/../target"));
+}
+
+/// Five instances on five threads, each with its own inputs: bit for bit their results
+/// one after another.
+#[test]
+fn five_instances_on_five_threads_equal_sequential_ones() {
+    fmi2_testkit::fuzz::assert_concurrent_instances_independent(&target(), 5, 2000);
 }
 
 #[test]

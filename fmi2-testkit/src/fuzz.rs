@@ -844,23 +844,28 @@ pub unsafe fn step_path_allocations(
 /// Run `f(i)` for i in 0..n one after another and on n threads at once; assert the
 /// results are bit-identical and not all equal (so the instances really differ).
 pub fn assert_concurrent_equals_sequential(n: usize, f: fn(usize) -> Vec<f64>) {
-    let sequential: Vec<Vec<f64>> = (0..n).map(f).collect();
-    let threads: Vec<_> = (0..n).map(|i| std::thread::spawn(move || f(i))).collect();
-    let concurrent: Vec<Vec<f64>> = threads.into_iter().map(|t| t.join().unwrap()).collect();
+    concurrent_equals_sequential("", n, |i| f(i).iter().map(|v| v.to_bits()).collect());
+}
+
+/// The check both concurrency tests make: `run(i)` for i in 0..n one after another and on
+/// n threads at once give the same bits, and no two instances give the same (so they
+/// really differ).
+fn concurrent_equals_sequential(name: &str, n: usize, run: impl Fn(usize) -> Vec<u64> + Sync) {
+    let sequential: Vec<Vec<u64>> = (0..n).map(&run).collect();
+    let run = &run;
+    let concurrent: Vec<Vec<u64>> = std::thread::scope(|s| {
+        let hs: Vec<_> = (0..n).map(|i| s.spawn(move || run(i))).collect();
+        hs.into_iter().map(|t| t.join().unwrap()).collect()
+    });
     for i in 0..n {
-        let same = sequential[i].len() == concurrent[i].len()
-            && sequential[i]
-                .iter()
-                .zip(&concurrent[i])
-                .all(|(a, b)| a.to_bits() == b.to_bits());
         assert!(
-            same,
-            "instance {i}: the concurrent run differs from the sequential one"
+            sequential[i] == concurrent[i],
+            "{name} instance {i}: the concurrent run differs from the sequential one"
         );
     }
-    assert_ne!(
-        sequential[0], sequential[1],
-        "the instances must differ to prove independence"
+    assert!(
+        (0..n).all(|i| (0..i).all(|j| sequential[i] != sequential[j])),
+        "{name}: the instances must differ to prove independence"
     );
 }
 
@@ -954,24 +959,7 @@ pub fn assert_concurrent_instances_independent(target: &Target, n: usize, steps:
         "{}: no output to compare",
         target.name
     );
-    let sequential: Vec<Vec<u64>> = (0..n).map(&run).collect();
-    let run = &run;
-    let concurrent: Vec<Vec<u64>> = std::thread::scope(|s| {
-        let hs: Vec<_> = (0..n).map(|i| s.spawn(move || run(i))).collect();
-        hs.into_iter().map(|t| t.join().unwrap()).collect()
-    });
-    for i in 0..n {
-        assert!(
-            sequential[i] == concurrent[i],
-            "{} instance {i}: the concurrent run differs from the sequential one",
-            target.name
-        );
-    }
-    assert!(
-        (0..n).all(|i| (0..i).all(|j| sequential[i] != sequential[j])),
-        "{}: the instances must differ to prove independence",
-        target.name
-    );
+    concurrent_equals_sequential(target.name, n, run);
 }
 
 const CHILD_ENV: &str = "SMAFMU_FUZZ_CHILD";

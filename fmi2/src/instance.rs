@@ -250,9 +250,7 @@ impl<M: Model> Instance<M> {
             return self.error(&format!("fmi2DoStep: communicationStepSize = {h}: {e}"));
         }
         self.events.set_enabled(self.log.enabled(CAT_EVENTS));
-        let backup = self.model;
-        if let Err(e) = self.model.do_step(now, h_eff, &mut self.events) {
-            self.model = backup;
+        if let Err(e) = self.model.step_or_keep(now, h_eff, &mut self.events) {
             let _ = self.events.drain();
             return self.error(&format!(
                 "fmi2DoStep at t = {now}: {e}; the state before the step is kept"

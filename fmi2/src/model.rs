@@ -249,6 +249,19 @@ pub trait Model: Copy + Default + Send + 'static {
     /// do I/O. An `Err` (e.g. a non-finite state) puts the instance in the error state.
     fn do_step(&mut self, t: f64, h: f64, events: &mut Events) -> Result<(), &'static str>;
 
+    /// `do_step`, with the model left as it was when the step fails: what fmi2DoStep
+    /// calls. By default a copy of the whole model; a model whose step changes a few
+    /// fields may keep just those (for a cheap step the whole copy is a measurable part
+    /// of the call). Whatever it keeps, a failed step must leave `self` equal to before.
+    fn step_or_keep(&mut self, t: f64, h: f64, events: &mut Events) -> Result<(), &'static str> {
+        let backup = *self;
+        let r = self.do_step(t, h, events);
+        if r.is_err() {
+            *self = backup;
+        }
+        r
+    }
+
     /// List every hidden state value, in a fixed order (none by default).
     fn visit_state(&mut self, _v: &mut dyn StateVisitor) {}
 

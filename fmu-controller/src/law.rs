@@ -294,14 +294,15 @@ pub struct Invariants {
     pub w3: f64,
     pub w2x3: f64,
     pub wx3: f64,
-    /// k1·β1, β1 − 1, k2·β2, β2 − 1, β3 − 1, 1 − β3, k3·β3 of the law.
+    /// k1·β1, β1 − 1, k2·β2, β2 − 1, β3 − 1, k3·β3 of the law.
     pub k1b1: f64,
     pub b1m1: f64,
     pub k2b2: f64,
     pub b2m1: f64,
     pub b3m1: f64,
-    pub one_m_b3: f64,
     pub k3b3: f64,
+    /// k3·β3·ea_min^(β3−1): the divisor of the singular term while |ea| < ea_min.
+    pub k3b3_floor: f64,
 }
 
 impl Invariants {
@@ -324,8 +325,8 @@ impl Invariants {
             k2b2: g.k2 * g.beta2,
             b2m1: g.beta2 - 1.0,
             b3m1: g.beta3 - 1.0,
-            one_m_b3: 1.0 - g.beta3,
             k3b3: g.k3 * g.beta3,
+            k3b3_floor: g.k3 * g.beta3 * math::powf(g.ea_min, g.beta3 - 1.0),
         }
     }
 }
@@ -463,15 +464,22 @@ impl Controller {
         let e_omega = self.xhat[1] - td1;
         let e_a = self.xhat[2] - td2;
         // spow(x, β) = x·|x|^(β−1): the surface shares |eθ|^(β1−1) and |eω|^(β2−1) with its
-        // derivative term (five pow calls a sample instead of seven); every β > 1, so
-        // x = 0 gives 0·0 = 0 as spow does
+        // derivative term; every β > 1, so x = 0 gives 0·0 = 0 as spow does. The singular
+        // term max(|ea|, ea_min)^(1−β3) / (k3·β3) is 1 / (k3·β3·|ea|^(β3−1)), the power the
+        // surface has, or a constant below the floor: four pow calls a sample, not seven
         let p1 = math::powf(e_theta.abs(), k.b1m1);
         let p2 = math::powf(e_omega.abs(), k.b2m1);
         let p3 = math::powf(e_a.abs(), k.b3m1);
         let s = e_theta + g.k1 * (e_theta * p1) + g.k2 * (e_omega * p2) + g.k3 * (e_a * p3);
         let a = (1.0 + k.k1b1 * p1) * e_omega + k.k2b2 * p2 * e_a;
         let inv = k.inv_g;
-        let u_eq = inv * (-math::powf(e_a.abs().max(g.ea_min), k.one_m_b3) / k.k3b3 * a + td3);
+        // NaN |ea| takes the floor, as max(NaN, ea_min) did
+        let d = if e_a.abs() >= g.ea_min {
+            k.k3b3 * p3
+        } else {
+            k.k3b3_floor
+        };
+        let u_eq = inv * (-a / d + td3);
         let u_sw = if g.kind == KIND_ANFTSMC {
             -inv * (g.l1 * spow(s, g.c1)
                 + g.l2 * s

@@ -73,7 +73,13 @@ impl AnftsmcController {
     /// Samples in a communication step of length h (an integer multiple of Ts).
     pub fn samples(&self, h: f64) -> Option<u64> {
         let m = h / self.c.g.ts;
-        let whole = m.round();
+        // m + 0.5 truncated is m rounded (m >= 0) without a call: `round` is a libm
+        // function on x86_64 without SSE4.1, and this runs twice per fmi2DoStep
+        let whole = if m < 4.5e15 {
+            (m + 0.5) as u64 as f64
+        } else {
+            m.round()
+        };
         (whole >= 1.0 && (m - whole).abs() <= fmi2::STEP_RTOL * whole).then_some(whole as u64)
     }
 }
@@ -383,6 +389,19 @@ impl Model for AnftsmcController {
         } else {
             Err("the controller state became non-finite")
         }
+    }
+
+    /// A step changes only the law's memory and diagnostics and `last_sat`: keep those
+    /// (24 numbers) instead of the whole model with its gains.
+    fn step_or_keep(&mut self, t: f64, h: f64, events: &mut Events) -> Result<(), &'static str> {
+        let c = &self.c;
+        let kept = (c.xhat, c.z, c.u, c.y_last, c.diag, self.last_sat);
+        let r = self.do_step(t, h, events);
+        if r.is_err() {
+            let c = &mut self.c;
+            (c.xhat, c.z, c.u, c.y_last, c.diag, self.last_sat) = kept;
+        }
+        r
     }
 
     /// The hidden state: parameters and inputs travel from the variable table.

@@ -493,6 +493,29 @@ impl Model for SmaFingerPlant {
         }
     }
 
+    /// A step changes only the hidden state of `visit_state`: keep that (10 numbers)
+    /// instead of the whole model with its parameters and derived constants.
+    fn step_or_keep(&mut self, t: f64, h: f64, events: &mut Events) -> Result<(), &'static str> {
+        let kept = (
+            self.plant.x,
+            self.plant.mem,
+            self.last_mode,
+            self.last_taut,
+            self.watch,
+        );
+        let r = self.do_step(t, h, events);
+        if r.is_err() {
+            (
+                self.plant.x,
+                self.plant.mem,
+                self.last_mode,
+                self.last_taut,
+                self.watch,
+            ) = kept;
+        }
+        r
+    }
+
     /// The hidden state: parameters and inputs travel from the variable table.
     fn visit_state(&mut self, v: &mut dyn StateVisitor) {
         v.reals(&mut self.plant.x);

@@ -46,7 +46,7 @@ typedef struct {
     double obs[4];
     double inv_g;
     double w3, w2x3, wx3;
-    double k1b1, b1m1, k2b2, b2m1, b3m1, one_m_b3, k3b3;
+    double k1b1, b1m1, k2b2, b2m1, b3m1, k3b3, k3b3_floor;
 } invariants;
 
 typedef struct {
@@ -136,8 +136,8 @@ static void derive(anftsmc_c_state *s) {
     k->k2b2 = g->k2 * g->beta2;
     k->b2m1 = g->beta2 - 1.0;
     k->b3m1 = g->beta3 - 1.0;
-    k->one_m_b3 = 1.0 - g->beta3;
     k->k3b3 = g->k3 * g->beta3;
+    k->k3b3_floor = g->k3 * g->beta3 * pow(g->ea_min, g->beta3 - 1.0);
 }
 
 static double sgn(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0); }
@@ -180,14 +180,16 @@ static void law(anftsmc_c_state *s, const double ref[4]) {
     double e_theta = theta - td;
     double e_omega = s->xhat[1] - td1;
     double e_a = s->xhat[2] - td2;
-    /* as the Rust law: spow(x, b) = x |x|^(b-1), the powers shared with a (five pows) */
+    /* as the Rust law: spow(x, b) = x |x|^(b-1), the powers shared with a and with the
+     * singular term (four pows) */
     double p1 = pow(fabs(e_theta), k->b1m1);
     double p2 = pow(fabs(e_omega), k->b2m1);
     double p3 = pow(fabs(e_a), k->b3m1);
     double sv = e_theta + g->k1 * (e_theta * p1) + g->k2 * (e_omega * p2) + g->k3 * (e_a * p3);
     double a = (1.0 + k->k1b1 * p1) * e_omega + k->k2b2 * p2 * e_a;
     double inv = k->inv_g;
-    double u_eq = inv * (-pow(max_r(fabs(e_a), g->ea_min), k->one_m_b3) / k->k3b3 * a + td3);
+    double d = fabs(e_a) >= g->ea_min ? k->k3b3 * p3 : k->k3b3_floor;
+    double u_eq = inv * (-a / d + td3);
     double u_sw;
     if (g->kind == KIND_ANFTSMC)
         u_sw = -inv * (g->l1 * spow(sv, g->c1) + g->l2 * sv +

@@ -1,0 +1,50 @@
+//! A failed fmi2DoStep keeps the state from before the step: the plant keeps only its
+//! hidden state (`step_or_keep`), so check that nothing else changes, against the
+//! whole-model copy.
+
+use fmi2::model::{Events, Model};
+use fmu_plant::SmaFingerPlant;
+
+fn running() -> SmaFingerPlant {
+    let mut m = fmi2::values::start_model::<SmaFingerPlant>();
+    m.validate().unwrap();
+    m.initialize().unwrap();
+    let mut ev = Events::default();
+    for k in 0..400 {
+        m.current = if k < 200 { 0.25 } else { 0.05 };
+        m.step_or_keep(k as f64 * 0.005, 0.005, &mut ev).unwrap();
+    }
+    m
+}
+
+#[test]
+fn a_failed_step_leaves_the_model_as_it_was() {
+    // an external torque the joint cannot integrate: the state overflows within the step
+    for (what, tau) in [("overflow", 1e308), ("NaN", f64::NAN)] {
+        let mut m = running();
+        m.tau_ext = tau;
+        let before = m;
+        let mut ev = Events::default();
+        let r = m.step_or_keep(2.0, 0.005, &mut ev);
+        assert!(r.is_err(), "{what}: the step should fail, got {r:?}");
+        // bit for bit (PartialEq would take NaN != NaN)
+        assert_eq!(format!("{m:?}"), format!("{before:?}"), "{what}");
+        let mut moved = before;
+        assert!(moved.do_step(2.0, 0.005, &mut ev).is_err());
+        assert_ne!(
+            format!("{moved:?}"),
+            format!("{before:?}"),
+            "{what}: nothing to keep"
+        );
+    }
+}
+
+#[test]
+fn a_good_step_is_the_same_through_either_path() {
+    let mut a = running();
+    let mut b = a;
+    let mut ev = Events::default();
+    a.step_or_keep(2.0, 0.01, &mut ev).unwrap();
+    b.do_step(2.0, 0.01, &mut ev).unwrap();
+    assert_eq!(format!("{a:?}"), format!("{b:?}"));
+}

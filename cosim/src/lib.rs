@@ -8,6 +8,7 @@ pub mod master;
 pub mod metrics;
 pub mod results;
 pub mod ssp;
+pub mod ssp_check;
 pub mod stimulus;
 pub mod system;
 

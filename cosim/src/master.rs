@@ -375,7 +375,7 @@ impl<'s> Simulation<'s> {
                     (f, v)
                 }
             };
-            for (name, kind, ty) in &c.connectors {
+            for (name, kind, ty, unit) in &c.connectors {
                 let Some(v) = vars.get(name) else {
                     return Err(format!(
                     "ssd:Component \"{}\": ssd:Connector \"{name}\": {} has no variable \"{name}\"",
@@ -387,6 +387,17 @@ impl<'s> Simulation<'s> {
                     "ssd:Component \"{}\": ssd:Connector \"{name}\" has kind \"{kind}\", but the FMU's variable is a {}",
                     c.name, v.causality
                 ));
+                }
+                if let Some(u) = unit {
+                    if Some(u.as_str()) != v.unit.as_deref() {
+                        return Err(format!(
+                            "ssd:Component \"{}\": ssd:Connector \"{name}\" declares the unit \"{u}\", but \
+                             the FMU's variable is in {}: this master does not convert units on \
+                             connections; declare the FMU's unit (or none)",
+                            c.name,
+                            v.unit.as_deref().map_or("no unit".to_owned(), |x| format!("\"{x}\""))
+                        ));
+                    }
                 }
                 if let Some(t) = ty {
                     if *t != v.ty.name() {
@@ -566,6 +577,16 @@ impl<'s> Simulation<'s> {
                     vb.ty.name()
                 ));
             }
+            // the value passes unchanged: different units would be a silent wrong number
+            if let (Some(ua), Some(ub)) = (&va.unit, &vb.unit) {
+                if ua != ub {
+                    return Err(format!(
+                        "{what}: the units differ ({}.{} is in \"{ua}\", {}.{} in \"{ub}\"): this \
+                         master passes values unchanged and does not convert units on connections",
+                        c.from.0, c.from.1, c.to.0, c.to.1
+                    ));
+                }
+            }
             let src = format!("{}.{}", c.from.0, c.from.1);
             if let Some(other) = sources.insert((b, c.to.1.clone()), src.clone()) {
                 return Err(format!(
@@ -733,7 +754,27 @@ impl<'s> Simulation<'s> {
                     b.origin, comps[ci].slave.fmu.md.model_name, b.variable
                 ));
             };
-            set_literal(&mut comps[ci].slave, &b.variable, &v, &b.value, &b.origin)?;
+            let value = match (&b.unit, &b.value) {
+                (None, l) => l.clone(),
+                (Some(u), Literal::Real(x)) if v.ty == Ty::Real => {
+                    Literal::Real(to_si(u, v.unit.as_deref()).map_err(|e| {
+                        format!(
+                            "{}: parameter \"{}.{}\": {e}",
+                            b.origin, b.component, b.variable
+                        )
+                    })?(*x))
+                }
+                (Some(u), _) => {
+                    return Err(format!(
+                        "{}: parameter \"{}.{}\" has the unit \"{u}\", but the variable is {}",
+                        b.origin,
+                        b.component,
+                        b.variable,
+                        v.ty.name()
+                    ))
+                }
+            };
+            set_literal(&mut comps[ci].slave, &b.variable, &v, &value, &b.origin)?;
         }
         for sv in &spec.start_values {
             for full in expand(comps, &sv.target, "start value")? {

@@ -172,7 +172,7 @@ pub struct Connector {
         default,
         skip_serializing_if = "Option::is_none"
     )]
-    pub real: Option<Empty>,
+    pub real: Option<RealType>,
     #[serde(
         rename(serialize = "ssc:Integer", deserialize = "Integer"),
         default,
@@ -193,7 +193,19 @@ pub struct Connector {
     pub string: Option<Empty>,
 }
 
+/// `<ssc:Real unit="...">` of a connector: the unit the connector's value is in.
+#[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
+pub struct RealType {
+    #[serde(rename = "@unit", default, skip_serializing_if = "Option::is_none")]
+    pub unit: Option<String>,
+}
+
 impl Connector {
+    /// The unit a Real connector declares.
+    pub fn unit(&self) -> Option<&str> {
+        self.real.as_ref().and_then(|r| r.unit.as_deref())
+    }
+
     /// The connector's declared type, if it declares one.
     pub fn ty(&self) -> Option<&'static str> {
         if self.real.is_some() {
@@ -216,7 +228,7 @@ impl Connector {
             ..Default::default()
         };
         match ty {
-            "Real" => c.real = Some(Empty {}),
+            "Real" => c.real = Some(RealType::default()),
             "Integer" => c.integer = Some(Empty {}),
             "Boolean" => c.boolean = Some(Empty {}),
             _ => c.string = Some(Empty {}),
@@ -562,6 +574,7 @@ impl Ssd {
         to_xml(self)
     }
     pub fn parse(xml: &str) -> Result<Ssd, String> {
+        crate::ssp_check::check(xml, "SystemStructure.ssd", true)?;
         quick_xml::de::from_str(xml).map_err(|e| format!("SystemStructure.ssd: {e}"))
     }
 }
@@ -571,6 +584,7 @@ impl ParameterSet {
         to_xml(self)
     }
     pub fn parse(xml: &str, what: &str) -> Result<ParameterSet, String> {
+        crate::ssp_check::check(xml, what, false)?;
         quick_xml::de::from_str(xml).map_err(|e| format!("{what}: {e}"))
     }
 }

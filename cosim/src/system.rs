@@ -17,8 +17,8 @@ pub struct ComponentDef {
     pub source: String,
     /// An OSP StepSizeHint: the component's own communication step.
     pub step_hint: Option<f64>,
-    /// Connectors declared in the SSD: (name, kind, type).
-    pub connectors: Vec<(String, String, Option<&'static str>)>,
+    /// Connectors declared in the SSD: (name, kind, type, unit of a Real).
+    pub connectors: Vec<(String, String, Option<&'static str>, Option<String>)>,
 }
 
 /// An output of one component wired to an input of another.
@@ -34,6 +34,8 @@ pub struct Binding {
     pub component: String,
     pub variable: String,
     pub value: Literal,
+    /// The `unit` of a Real value in the SSV (converted into the variable's unit).
+    pub unit: Option<String>,
     /// Where it came from, for messages.
     pub origin: String,
 }
@@ -133,6 +135,7 @@ fn bindings_of(
             component: comp,
             variable: var,
             value,
+            unit: p.real.as_ref().and_then(|r| r.unit.clone()),
             origin: origin.clone(),
         });
     }
@@ -280,7 +283,14 @@ impl System {
                     .connectors
                     .iter()
                     .flat_map(|x| &x.connectors)
-                    .map(|x| (x.name.clone(), x.kind.clone(), x.ty()))
+                    .map(|x| {
+                        (
+                            x.name.clone(),
+                            x.kind.clone(),
+                            x.ty(),
+                            x.unit().map(str::to_owned),
+                        )
+                    })
                     .collect(),
             });
         }

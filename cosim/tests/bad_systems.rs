@@ -108,7 +108,7 @@ fn mismatched_types_are_refused() {
 #[test]
 fn an_input_with_two_sources_is_refused() {
     let two = format!(
-        r#"{LOOP}<ssd:Connection startElement="plant" startConnector="omega" endElement="controller" endConnector="theta_meas"/>"#
+        r#"{LOOP}<ssd:Connection startElement="plant" startConnector="theta" endElement="controller" endConnector="theta_meas"/>"#
     );
     let e = refusal(
         &system("two", &format!("{PLANT}{CTRL}"), &two),
@@ -177,6 +177,97 @@ fn a_parameter_binding_to_nothing_is_named() {
     let e = refusal(&dir, RunSpec::default());
     assert!(
         e.contains("resources/p.ssv") && e.contains("no variable \"hh\""),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_connection_between_different_units_is_refused() {
+    // rad/s into an input in rad: the master would pass the number unchanged
+    let wrong = r#"<ssd:Connection startElement="plant" startConnector="omega" endElement="controller" endConnector="theta_meas"/>
+<ssd:Connection startElement="controller" startConnector="current" endElement="plant" endConnector="current"/>"#;
+    let e = refusal(
+        &system("units", &format!("{PLANT}{CTRL}"), wrong),
+        RunSpec::default(),
+    );
+    assert!(
+        e.contains("plant.omega -> controller.theta_meas: the units differ")
+            && e.contains("\"rad/s\"")
+            && e.contains("\"rad\""),
+        "{e}"
+    );
+    // a connector that declares another unit than its FMU's variable
+    let plant = PLANT.replace(
+        "/>",
+        r#"><ssd:Connectors><ssd:Connector name="theta" kind="output"><ssc:Real unit="deg"/></ssd:Connector></ssd:Connectors></ssd:Component>"#,
+    );
+    let e = refusal(
+        &system("conn-unit", &format!("{plant}{CTRL}"), LOOP),
+        RunSpec::default(),
+    );
+    assert!(
+        e.contains("ssd:Connector \"theta\" declares the unit \"deg\"") && e.contains("\"rad\""),
+        "{e}"
+    );
+}
+
+#[test]
+fn what_this_master_would_ignore_is_refused_with_its_name() {
+    let scaled = LOOP.replacen(
+        "endConnector=\"theta_meas\"/>",
+        "endConnector=\"theta_meas\"><ssc:LinearTransformation factor=\"0.9\" offset=\"0\"/></ssd:Connection>",
+        1,
+    );
+    let e = refusal(
+        &system("lt", &format!("{PLANT}{CTRL}"), &scaled),
+        RunSpec::default(),
+    );
+    assert!(
+        e.contains("<ssc:LinearTransformation> inside <Connection> is refused"),
+        "{e}"
+    );
+    let mapped = PLANT.replace(
+        "/>",
+        r#"><ssd:ParameterBindings><ssd:ParameterBinding source="resources/p.ssv"><ssd:ParameterMapping source="resources/m.ssm"/></ssd:ParameterBinding></ssd:ParameterBindings></ssd:Component>"#,
+    );
+    let e = refusal(
+        &system("map", &format!("{mapped}{CTRL}"), LOOP),
+        RunSpec::default(),
+    );
+    assert!(
+        e.contains("<ssd:ParameterMapping> inside <ParameterBinding> is refused"),
+        "{e}"
+    );
+}
+
+/// A parameter value with a unit is converted into the FMU's unit: 22 degC is 295.15 K,
+/// not a 22 K room.
+#[test]
+fn a_parameter_value_in_degc_is_converted() {
+    let run = |value: &str| {
+        let plant = PLANT.replace(
+            "/>",
+            &format!(
+                r#"><ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="p"><ssv:Parameters><ssv:Parameter name="Ta">{value}</ssv:Parameter></ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings></ssd:Component>"#
+            ),
+        );
+        let dir = system("degc", &format!("{plant}{CTRL}"), LOOP);
+        let spec = RunSpec {
+            record: vec!["plant.T_wire".into()],
+            ..Default::default()
+        };
+        let r = System::load(&dir).and_then(|s| simulate(&s, &spec));
+        let _ = std::fs::remove_dir_all(&dir);
+        r
+    };
+    let t = |r: cosim::Results| r.col("plant.T_wire").unwrap()[0];
+    let celsius = t(run(r#"<ssv:Real value="22" unit="degC"/>"#).unwrap());
+    let kelvin = t(run(r#"<ssv:Real value="295.15"/>"#).unwrap());
+    assert_eq!(celsius.to_bits(), kelvin.to_bits());
+    assert!((celsius - 295.15).abs() < 1e-9, "{celsius}");
+    let e = run(r#"<ssv:Real value="22" unit="furlong"/>"#).unwrap_err();
+    assert!(
+        e.contains("parameter \"plant.Ta\"") && e.contains("\"furlong\""),
         "{e}"
     );
 }

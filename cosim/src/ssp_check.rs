@@ -1,0 +1,389 @@
+//! What this master reads of an SSP file, element by element and attribute by attribute.
+//! The typed reader (`ssp.rs`) skips what it has no field for, which would run a system
+//! with a `LinearTransformation` on a connection as if it had none, or apply a parameter
+//! mapping's targets to nothing. So every file is first walked here: an element or
+//! attribute that is not in the tables below is refused, naming it, its parent and its
+//! line, before anything runs. Kept aside: annotations of other tools (SSP lets a reader
+//! skip those), geometry and graphical elements (layout only), descriptive attributes
+//! (`description`, `id`, authorship and dates) and the XML namespace declarations.
+
+use quick_xml::events::{BytesStart, Event};
+use quick_xml::Reader;
+
+use crate::ssp::OSP_ANNOTATION;
+
+/// (element, its allowed parents, its allowed attributes). Local names: any namespace
+/// prefix is accepted, as the reader does.
+type Rule = (
+    &'static str,
+    &'static [&'static str],
+    &'static [&'static str],
+);
+
+const SSD: &[Rule] = &[
+    ("SystemStructureDescription", &[""], &["version", "name"]),
+    (
+        "System",
+        &["SystemStructureDescription", "Elements"],
+        &["name"],
+    ),
+    ("Elements", &["System"], &[]),
+    (
+        "Component",
+        &["Elements"],
+        &["name", "type", "source", "implementation"],
+    ),
+    ("Connectors", &["System", "Component"], &[]),
+    ("Connector", &["Connectors"], &["name", "kind"]),
+    ("Real", &["Connector"], &["unit"]),
+    ("Integer", &["Connector"], &[]),
+    ("Boolean", &["Connector"], &[]),
+    ("String", &["Connector"], &[]),
+    ("ParameterBindings", &["System", "Component"], &[]),
+    (
+        "ParameterBinding",
+        &["ParameterBindings"],
+        &["source", "prefix", "type"],
+    ),
+    ("ParameterValues", &["ParameterBinding"], &[]),
+    ("Connections", &["System"], &[]),
+    (
+        "Connection",
+        &["Connections"],
+        &[
+            "startElement",
+            "startConnector",
+            "endElement",
+            "endConnector",
+        ],
+    ),
+    (
+        "DefaultExperiment",
+        &["SystemStructureDescription"],
+        &["startTime", "stopTime"],
+    ),
+    (
+        "Annotations",
+        &[
+            "SystemStructureDescription",
+            "System",
+            "Component",
+            "DefaultExperiment",
+        ],
+        &[],
+    ),
+    ("Annotation", &["Annotations"], &["type"]),
+];
+
+const SSV: &[Rule] = &[
+    (
+        "ParameterSet",
+        &["", "ParameterValues"],
+        &["version", "name"],
+    ),
+    ("Parameters", &["ParameterSet"], &[]),
+    ("Parameter", &["Parameters"], &["name"]),
+    ("Real", &["Parameter"], &["value", "unit"]),
+    ("Integer", &["Parameter"], &["value"]),
+    ("Boolean", &["Parameter"], &["value"]),
+    ("String", &["Parameter"], &["value"]),
+    ("Annotations", &["ParameterSet"], &[]),
+    ("Annotation", &["Annotations"], &["type"]),
+];
+
+/// Inside `<ssc:Annotation type="com.opensimulationplatform">`: the step sizes.
+const OSP: &[Rule] = &[
+    ("StepSizeHint", &["Annotation"], &["value"]),
+    ("Algorithm", &["Annotation"], &[]),
+    ("FixedStepAlgorithm", &["Algorithm"], &["baseStepSize"]),
+];
+
+/// Layout only: skipped with everything inside.
+const GEOMETRY: &[&str] = &[
+    "ElementGeometry",
+    "ConnectorGeometry",
+    "ConnectionGeometry",
+    "SystemGeometry",
+    "GraphicalElements",
+];
+
+/// Descriptive attributes, on any element.
+const DESCRIPTIVE: &[&str] = &[
+    "description",
+    "id",
+    "author",
+    "fileversion",
+    "copyright",
+    "license",
+    "generationTool",
+    "generationDateAndTime",
+];
+
+/// What the master does with some elements a file may hold, for the message.
+fn why(elem: &str) -> &'static str {
+    match elem {
+        "LinearTransformation"
+        | "BooleanMappingTransformation"
+        | "IntegerMappingTransformation"
+        | "EnumerationMappingTransformation" => {
+            "transformations on connections and parameters are not supported: the connection would \
+             pass the value untransformed"
+        }
+        "ParameterMapping" => {
+            "parameter mappings are not supported: the mapped names would bind to nothing"
+        }
+        "Units" | "Unit" | "BaseUnit" => {
+            "unit definitions in system files are not supported; values with a `unit` this master \
+             knows (deg, degC, mm, g, ms, MPa, ...) are converted into the FMU's unit"
+        }
+        "SignalDictionaries" | "SignalDictionary" | "SignalDictionaryReference" => {
+            "signal dictionaries are not supported"
+        }
+        "Enumerations" | "Enumeration" | "Binary" => {
+            "enumeration and binary values are not supported"
+        }
+        "MetaData" => "metadata references are not supported",
+        _ => "this master does not read it, and it would be ignored",
+    }
+}
+
+fn local(name: &str) -> String {
+    match name.rsplit_once(':') {
+        Some((_, l)) => l.to_owned(),
+        None => name.to_owned(),
+    }
+}
+
+/// Refuse `xml` (the text of `file`, an SSD or an SSV) if it holds an element or attribute
+/// this master does not read, with a message that names it.
+pub fn check(xml: &str, file: &str, is_ssd: bool) -> Result<(), String> {
+    let mut reader = Reader::from_str(xml);
+    let mut stack: Vec<String> = Vec::new();
+    // depth at which a skipped subtree began (an annotation of another tool, geometry)
+    let mut skip_from: Option<usize> = None;
+    let mut osp_depth: Option<usize> = None;
+    loop {
+        let pos = reader.buffer_position() as usize;
+        let ev = reader
+            .read_event()
+            .map_err(|e| format!("{file}: not well-formed XML near byte {pos}: {e}"))?;
+        let (start, empty): (Option<BytesStart>, bool) = match ev {
+            Event::Start(s) => (Some(s.into_owned()), false),
+            Event::Empty(s) => (Some(s.into_owned()), true),
+            Event::End(_) => {
+                stack.pop();
+                if skip_from.is_some_and(|d| stack.len() < d) {
+                    skip_from = None;
+                }
+                if osp_depth.is_some_and(|d| stack.len() < d) {
+                    osp_depth = None;
+                }
+                continue;
+            }
+            Event::Eof => return Ok(()),
+            _ => continue,
+        };
+        let s = start.expect("a start tag");
+        let name = local(s.name().as_ref());
+        let parent = stack.last().cloned().unwrap_or_default();
+        // the line is counted only for a message
+        let at = |what: String| {
+            let line = 1 + xml.as_bytes()[..pos.min(xml.len())]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count();
+            format!("{file}, line {line}: {what}")
+        };
+        let depth = stack.len() + 1;
+        if skip_from.is_none() {
+            if GEOMETRY.contains(&name.as_str()) {
+                skip_from = Some(depth);
+            } else {
+                let table: &[Rule] = if osp_depth.is_some() {
+                    OSP
+                } else if is_ssd {
+                    // an inline parameter set is SSV inside the SSD
+                    if stack.iter().any(|e| e == "ParameterValues") {
+                        SSV
+                    } else {
+                        SSD
+                    }
+                } else {
+                    SSV
+                };
+                let Some((_, parents, attrs)) = table
+                    .iter()
+                    .find(|(e, ps, _)| *e == name && ps.contains(&parent.as_str()))
+                else {
+                    let inside = if parent.is_empty() {
+                        "at the top of the file".to_owned()
+                    } else {
+                        format!("inside <{parent}>")
+                    };
+                    return Err(at(format!(
+                        "<{}> {inside} is refused: {}",
+                        s.name().as_ref() as &str,
+                        why(&name)
+                    )));
+                };
+                let _ = parents;
+                let mut kind = None;
+                for a in s.attributes().with_checks(false) {
+                    let a = a.map_err(|e| at(format!("<{name}>: a malformed attribute: {e}")))?;
+                    let key: String = (a.key.as_ref() as &str).to_owned();
+                    let lk = local(a.key.as_ref());
+                    if key == "xmlns" || key.starts_with("xmlns:") || key.starts_with("xsi:") {
+                        continue;
+                    }
+                    if DESCRIPTIVE.contains(&lk.as_str()) {
+                        continue;
+                    }
+                    if !attrs.contains(&lk.as_str()) {
+                        let detail = match lk.as_str() {
+                            "suppressUnitConversion" => {
+                                "this master does not convert units on connections (it refuses \
+                                 connections whose units differ), so there is nothing to suppress"
+                            }
+                            "sourceBase" => {
+                                "parameter sources are resolved against the SSD's folder only"
+                            }
+                            _ => "this master does not read it, and it would be ignored",
+                        };
+                        return Err(at(format!(
+                            "attribute {key}=\"{}\" of <{}> is refused: {detail}",
+                            a.value,
+                            s.name().as_ref() as &str
+                        )));
+                    }
+                    let v = a.value.clone().into_owned();
+                    match (name.as_str(), lk.as_str()) {
+                        ("Annotation", "type") => kind = Some(v),
+                        ("Component", "implementation") if v != "CoSimulation" && v != "any" => {
+                            return Err(at(format!(
+                                "<{name}> implementation=\"{v}\" is refused: this master runs FMUs \
+                                 as Co-Simulation"
+                            )))
+                        }
+                        ("ParameterBinding", "type") if v != "application/x-ssp-parameter-set" => {
+                            return Err(at(format!(
+                                "<{name}> type=\"{v}\" is refused: only SSV parameter sets \
+                                 (application/x-ssp-parameter-set) are read"
+                            )))
+                        }
+                        _ => {}
+                    }
+                }
+                if name == "Annotation" {
+                    if kind.as_deref() == Some(OSP_ANNOTATION) {
+                        osp_depth = Some(depth);
+                    } else {
+                        // another tool's annotation: SSP lets a reader skip it
+                        skip_from = Some(depth);
+                    }
+                }
+            }
+        }
+        if empty {
+            if skip_from == Some(depth) {
+                skip_from = None;
+            }
+            if osp_depth == Some(depth) {
+                osp_depth = None;
+            }
+        } else {
+            stack.push(name);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::check;
+
+    const HEAD: &str =
+        r#"<ssd:SystemStructureDescription xmlns:ssd="x" xmlns:ssc="y" version="1.0" name="s">"#;
+
+    fn ssd(system: &str) -> String {
+        format!(
+            "{HEAD}\n<ssd:System name=\"s\">{system}</ssd:System></ssd:SystemStructureDescription>"
+        )
+    }
+
+    #[test]
+    fn what_is_read_passes() {
+        let ok = ssd(
+            r#"<ssd:Elements><ssd:Component name="a" source="a.fmu" description="d">
+            <ssd:Connectors><ssd:Connector name="x" kind="output"><ssc:Real unit="rad"/></ssd:Connector></ssd:Connectors>
+            <ssd:ElementGeometry x1="0"><whatever/></ssd:ElementGeometry>
+            <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="p"><ssv:Parameters><ssv:Parameter name="Ta">
+                <ssv:Real value="22" unit="degC"/></ssv:Parameter></ssv:Parameters></ssv:ParameterSet>
+            </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+            <ssd:Annotations><ssc:Annotation type="org.other"><foo bar="1"/></ssc:Annotation>
+              <ssc:Annotation type="com.opensimulationplatform"><osp:StepSizeHint value="0.005"/></ssc:Annotation>
+            </ssd:Annotations></ssd:Component></ssd:Elements>
+            <ssd:Connections><ssd:Connection startElement="a" startConnector="x" endElement="a" endConnector="y"/></ssd:Connections>"#,
+        );
+        check(&ok, "f.ssd", true).unwrap();
+    }
+
+    #[test]
+    fn what_would_be_ignored_is_refused_by_name() {
+        for (body, want) in [
+            (
+                r#"<ssd:Connections><ssd:Connection startElement="a" startConnector="x" endElement="b" endConnector="y">
+                  <ssc:LinearTransformation factor="0.9"/></ssd:Connection></ssd:Connections>"#,
+                "line 3: <ssc:LinearTransformation> inside <Connection> is refused: transformations",
+            ),
+            (
+                r#"<ssd:ParameterBindings><ssd:ParameterBinding source="p.ssv"><ssd:ParameterMapping source="m.ssm"/></ssd:ParameterBinding></ssd:ParameterBindings>"#,
+                "<ssd:ParameterMapping> inside <ParameterBinding> is refused: parameter mappings",
+            ),
+            (
+                r#"<ssd:Connections><ssd:Connection startElement="a" startConnector="x" endElement="b" endConnector="y" suppressUnitConversion="true"/></ssd:Connections>"#,
+                "attribute suppressUnitConversion=\"true\" of <ssd:Connection> is refused",
+            ),
+            (
+                r#"<ssd:Elements><ssd:SignalDictionaryReference name="d" dictionary="x"/></ssd:Elements>"#,
+                "<ssd:SignalDictionaryReference> inside <Elements> is refused: signal dictionaries",
+            ),
+            (
+                r#"<ssd:Elements><ssd:Component name="a" source="a.fmu" implementation="ModelExchange"/></ssd:Elements>"#,
+                "implementation=\"ModelExchange\" is refused",
+            ),
+            (
+                r#"<ssd:Elements><ssd:Component name="a" source="a.fmu"><ssd:Connectors><ssd:Connector name="x" kind="output"><ssc:Enumeration name="e"/></ssd:Connector></ssd:Connectors></ssd:Component></ssd:Elements>"#,
+                "<ssc:Enumeration> inside <Connector> is refused",
+            ),
+        ] {
+            let e = check(&ssd(body), "f.ssd", true).unwrap_err();
+            assert!(e.contains(want), "{e}\n  wanted: {want}");
+            assert!(e.starts_with("f.ssd, line "), "{e}");
+        }
+    }
+
+    #[test]
+    fn parameter_files_too() {
+        let ssv = r#"<ssv:ParameterSet xmlns:ssv="z" version="1.0" name="p">
+<ssv:Parameters><ssv:Parameter name="x"><ssv:Real value="1" unit="deg"/></ssv:Parameter></ssv:Parameters>
+<ssv:Units><ssc:Unit name="deg"/></ssv:Units></ssv:ParameterSet>"#;
+        let e = check(ssv, "p.ssv", false).unwrap_err();
+        assert!(
+            e.contains(
+                "p.ssv, line 3: <ssv:Units> inside <ParameterSet> is refused: unit definitions"
+            ),
+            "{e}"
+        );
+        let e = check(
+            &ssv.replace("<ssv:Units><ssc:Unit name=\"deg\"/></ssv:Units>", "")
+                .replace("value=\"1\"", "value=\"1\" typo=\"2\""),
+            "p.ssv",
+            false,
+        )
+        .unwrap_err();
+        assert!(
+            e.contains("attribute typo=\"2\" of <ssv:Real> is refused"),
+            "{e}"
+        );
+    }
+}

@@ -178,3 +178,41 @@ def test_libcosim_runs_every_ssp_bit_for_bit(tmp_path, name, stop):
         vals, steps = theirs[col]
         assert len(vals) == len(ours[col]) - 1 and steps[0] == 1, (col, len(vals), steps[:3])
         assert np.array_equal(ours[col][1:], vals), col
+
+
+def with_linear_transformation(tmp_path, factor, offset):
+    """SmaFingerLoop.ssp with the measurement connection scaled: theta_meas = f theta + o."""
+    src = zipfile.ZipFile(ssp("SmaFingerLoop"))
+    out = tmp_path / "ScaledLoop.ssp"
+    with zipfile.ZipFile(out, "w") as z:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "SystemStructure.ssd":
+                text = data.decode()
+                old = 'endElement="controller" endConnector="theta_meas"/>'
+                assert text.count(old) == 1, "the loop's measurement connection"
+                text = text.replace(
+                    old,
+                    'endElement="controller" endConnector="theta_meas">'
+                    f'<ssc:LinearTransformation factor="{factor!r}" offset="{offset!r}"/>'
+                    "</ssd:Connection>",
+                )
+                data = text.encode()
+            z.writestr(item, data)
+    return out
+
+
+def test_a_linear_transformation_gives_libcosims_bits(tmp_path):
+    """libcosim reads ssc:LinearTransformation too: the same scaled loop, the same bits, and
+    not the bits of the unscaled loop."""
+    path = with_linear_transformation(tmp_path, 0.9, 0.001)
+    record = ["plant.theta", "controller.current"]
+    ours = smafmu(path, 10.0, tmp_path, record)
+    theirs = libcosim_run(path, 10.0, record)
+    for col in record:
+        vals, steps = theirs[col]
+        assert len(vals) == len(ours[col]) - 1 and steps[0] == 1, (col, len(vals), steps[:3])
+        assert np.array_equal(ours[col][1:], vals), col
+    plain = smafmu(ssp("SmaFingerLoop"), 10.0, tmp_path, record)
+    # the scaled measurement reads 10 % low: the loop settles higher
+    assert ours["plant.theta"][-1] > plain["plant.theta"][-1] + math.radians(1)

@@ -181,6 +181,8 @@ struct Comp {
 enum Src {
     /// Component, index into its link buffer of the input's type.
     Out(usize, usize),
+    /// As Out, for a Real through a LinearTransformation: factor·x + offset.
+    Lin(usize, usize, f64, f64),
     /// Index into the stimulus values.
     Stim(usize),
 }
@@ -547,6 +549,8 @@ impl<'s> Simulation<'s> {
         struct Link {
             from: (usize, Ty, usize),
             to: (usize, VarInfo),
+            /// LinearTransformation (factor, offset) of a Real connection
+            lin: Option<(f64, f64)>,
         }
         let mut links: Vec<Link> = Vec::new();
         for c in &system.connections {
@@ -556,6 +560,12 @@ impl<'s> Simulation<'s> {
             );
             let (a, _, va) = lookup(comps, &format!("{}.{}", c.from.0, c.from.1), &what)?;
             let (b, _, vb) = lookup(comps, &format!("{}.{}", c.to.0, c.to.1), &what)?;
+            if c.linear.is_some() && va.ty != Ty::Real {
+                return Err(format!(
+                    "{what}: a LinearTransformation applies to Real connections, and this one is {}",
+                    va.ty.name()
+                ));
+            }
             if va.causality != "output" {
                 return Err(format!(
                     "{what}: {}.{} is a {}, not an output",
@@ -578,11 +588,13 @@ impl<'s> Simulation<'s> {
                 ));
             }
             // the value passes unchanged: different units would be a silent wrong number
-            if let (Some(ua), Some(ub)) = (&va.unit, &vb.unit) {
+            // (unless the file transforms it itself)
+            if let (Some(ua), Some(ub), None) = (&va.unit, &vb.unit, &c.linear) {
                 if ua != ub {
                     return Err(format!(
                         "{what}: the units differ ({}.{} is in \"{ua}\", {}.{} in \"{ub}\"): this \
-                         master passes values unchanged and does not convert units on connections",
+                         master passes values unchanged and does not convert units on connections (an \
+                         ssc:LinearTransformation on the connection may)",
                         c.from.0, c.from.1, c.to.0, c.to.1
                     ));
                 }
@@ -602,11 +614,15 @@ impl<'s> Simulation<'s> {
             links.push(Link {
                 from: (a, va.ty, k),
                 to: (b, vb),
+                lin: c.linear,
             });
         }
         for l in &links {
             let (b, v) = (l.to.0, &l.to.1);
-            let src = Src::Out(l.from.0, l.from.2);
+            let src = match l.lin {
+                Some((f, o)) => Src::Lin(l.from.0, l.from.2, f, o),
+                None => Src::Out(l.from.0, l.from.2),
+            };
             match v.ty {
                 Ty::Real => {
                     comps[b].in_r.0.push(v.vr);
@@ -857,7 +873,11 @@ impl<'s> Simulation<'s> {
                 let (b, v) = (l.to.0, &l.to.1);
                 let dst = &mut comps[b].slave;
                 match ty {
-                    Ty::Real => dst.set_reals(&[v.vr], &[f64::from_bits(bits)])?,
+                    Ty::Real => {
+                        let x = f64::from_bits(bits);
+                        let x = l.lin.map_or(x, |(f, o)| f * x + o);
+                        dst.set_reals(&[v.vr], &[x])?
+                    }
                     Ty::Integer => dst.set_integers(&[v.vr], &[bits as c_int])?,
                     Ty::Boolean => dst.set_booleans(&[v.vr], &[bits as c_int])?,
                 }
@@ -913,18 +933,20 @@ impl<'s> Simulation<'s> {
                 for j in 0..comps[ci].in_r.1.len() {
                     comps[ci].in_r.2[j] = match comps[ci].in_r.1[j] {
                         Src::Out(a, x) => comps[a].link_r.1[x],
+                        Src::Lin(a, x, f, o) => f * comps[a].link_r.1[x] + o,
                         Src::Stim(s) => stim_vals[s],
                     };
                 }
                 for j in 0..comps[ci].in_i.1.len() {
                     comps[ci].in_i.2[j] = match comps[ci].in_i.1[j] {
-                        Src::Out(a, x) => comps[a].link_i.1[x],
+                        // Lin is refused on Integer connections when the links are made
+                        Src::Out(a, x) | Src::Lin(a, x, ..) => comps[a].link_i.1[x],
                         Src::Stim(s) => check_int(s, stim_vals[s])?,
                     };
                 }
                 for j in 0..comps[ci].in_b.1.len() {
                     comps[ci].in_b.2[j] = match comps[ci].in_b.1[j] {
-                        Src::Out(a, x) => comps[a].link_b.1[x],
+                        Src::Out(a, x) | Src::Lin(a, x, ..) => comps[a].link_b.1[x],
                         Src::Stim(s) => (stim_vals[s] != 0.0) as c_int,
                     };
                 }

@@ -297,6 +297,29 @@ pub struct Connection {
     pub end_element: Option<String>,
     #[serde(rename = "@endConnector")]
     pub end_connector: String,
+    #[serde(
+        rename(
+            serialize = "ssc:LinearTransformation",
+            deserialize = "LinearTransformation"
+        ),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub linear: Option<LinearTransformation>,
+}
+
+/// `<ssc:LinearTransformation factor="..." offset="..."/>` on a connection: the end
+/// connector gets factor·x + offset of the start connector's x (SSP 1.0 defaults 1 and 0).
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct LinearTransformation {
+    #[serde(rename = "@factor", default = "one", serialize_with = "ser_f64")]
+    pub factor: f64,
+    #[serde(rename = "@offset", default, serialize_with = "ser_f64")]
+    pub offset: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 #[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]

@@ -58,6 +58,11 @@ const SSD: &[Rule] = &[
         ],
     ),
     (
+        "LinearTransformation",
+        &["Connection"],
+        &["factor", "offset"],
+    ),
+    (
         "DefaultExperiment",
         &["SystemStructureDescription"],
         &["startTime", "stopTime"],
@@ -122,12 +127,11 @@ const DESCRIPTIVE: &[&str] = &[
 /// What the master does with some elements a file may hold, for the message.
 fn why(elem: &str) -> &'static str {
     match elem {
-        "LinearTransformation"
-        | "BooleanMappingTransformation"
+        "BooleanMappingTransformation"
         | "IntegerMappingTransformation"
         | "EnumerationMappingTransformation" => {
-            "transformations on connections and parameters are not supported: the connection would \
-             pass the value untransformed"
+            "mapping transformations are not supported (a LinearTransformation on a Real \
+             connection is): the connection would pass the value untransformed"
         }
         "ParameterMapping" => {
             "parameter mappings are not supported: the mapped names would bind to nothing"
@@ -332,8 +336,13 @@ mod tests {
         for (body, want) in [
             (
                 r#"<ssd:Connections><ssd:Connection startElement="a" startConnector="x" endElement="b" endConnector="y">
-                  <ssc:LinearTransformation factor="0.9"/></ssd:Connection></ssd:Connections>"#,
-                "line 3: <ssc:LinearTransformation> inside <Connection> is refused: transformations",
+                  <ssc:BooleanMappingTransformation/></ssd:Connection></ssd:Connections>"#,
+                "line 3: <ssc:BooleanMappingTransformation> inside <Connection> is refused: mapping",
+            ),
+            (
+                r#"<ssd:Connections><ssd:Connection startElement="a" startConnector="x" endElement="b" endConnector="y">
+                  <ssc:LinearTransformation factor="0.9" scale="2"/></ssd:Connection></ssd:Connections>"#,
+                "attribute scale=\"2\" of <ssc:LinearTransformation> is refused",
             ),
             (
                 r#"<ssd:ParameterBindings><ssd:ParameterBinding source="p.ssv"><ssd:ParameterMapping source="m.ssm"/></ssd:ParameterBinding></ssd:ParameterBindings>"#,

@@ -22,10 +22,12 @@ pub struct ComponentDef {
 }
 
 /// An output of one component wired to an input of another.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct ConnectionDef {
     pub from: (String, String),
     pub to: (String, String),
+    /// A LinearTransformation: the input gets factor·x + offset.
+    pub linear: Option<(f64, f64)>,
 }
 
 /// A parameter (or input start value) from a parameter binding.
@@ -322,9 +324,18 @@ impl System {
                     return Err(format!("{what}: there is no component \"{e}\""));
                 }
             }
+            if let Some(l) = &c.linear {
+                if !(l.factor.is_finite() && l.offset.is_finite()) {
+                    return Err(format!(
+                        "{what}: ssc:LinearTransformation factor = {}, offset = {}: both must be finite",
+                        l.factor, l.offset
+                    ));
+                }
+            }
             connections.push(ConnectionDef {
                 from: (a.clone(), c.start_connector.clone()),
                 to: (b.clone(), c.end_connector.clone()),
+                linear: c.linear.map(|l| (l.factor, l.offset)),
             });
         }
         for b in &bindings {

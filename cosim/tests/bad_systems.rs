@@ -213,17 +213,17 @@ fn a_connection_between_different_units_is_refused() {
 
 #[test]
 fn what_this_master_would_ignore_is_refused_with_its_name() {
-    let scaled = LOOP.replacen(
+    let mapped = LOOP.replacen(
         "endConnector=\"theta_meas\"/>",
-        "endConnector=\"theta_meas\"><ssc:LinearTransformation factor=\"0.9\" offset=\"0\"/></ssd:Connection>",
+        "endConnector=\"theta_meas\"><ssc:IntegerMappingTransformation/></ssd:Connection>",
         1,
     );
     let e = refusal(
-        &system("lt", &format!("{PLANT}{CTRL}"), &scaled),
+        &system("imt", &format!("{PLANT}{CTRL}"), &mapped),
         RunSpec::default(),
     );
     assert!(
-        e.contains("<ssc:LinearTransformation> inside <Connection> is refused"),
+        e.contains("<ssc:IntegerMappingTransformation> inside <Connection> is refused"),
         "{e}"
     );
     let mapped = PLANT.replace(
@@ -268,6 +268,63 @@ fn a_parameter_value_in_degc_is_converted() {
     let e = run(r#"<ssv:Real value="22" unit="furlong"/>"#).unwrap_err();
     assert!(
         e.contains("parameter \"plant.Ta\"") && e.contains("\"furlong\""),
+        "{e}"
+    );
+}
+
+/// A LinearTransformation on a connection: the input gets factor·x + offset of the
+/// output, bit for bit as the same operations by hand.
+#[test]
+fn a_linear_transformation_scales_the_connection() {
+    let (f, o) = (0.9, 0.01);
+    let scaled = LOOP.replacen(
+        "endConnector=\"theta_meas\"/>",
+        &format!("endConnector=\"theta_meas\"><ssc:LinearTransformation factor=\"{f}\" offset=\"{o}\"/></ssd:Connection>"),
+        1,
+    );
+    let dir = system("lt", &format!("{PLANT}{CTRL}"), &scaled);
+    let spec = RunSpec {
+        stop_time: Some(6.0),
+        record: vec!["plant.theta".into(), "controller.theta_meas".into()],
+        start_values: vec![cosim::StartValue::new(
+            "controller.theta_ref",
+            cosim::Literal::Real(0.35),
+            None,
+        )],
+        ..Default::default()
+    };
+    let r = simulate(&System::load(&dir).unwrap(), &spec).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    let (theta, meas) = (
+        r.col("plant.theta").unwrap(),
+        r.col("controller.theta_meas").unwrap(),
+    );
+    assert!(
+        theta.iter().any(|&x| x.abs() > 1e-2),
+        "the finger did not move: {:?} / {:?}",
+        &theta[theta.len() - 3..],
+        &meas[meas.len() - 3..]
+    );
+    for (k, (&t, &m)) in theta.iter().zip(meas).enumerate() {
+        assert_eq!(
+            m.to_bits(),
+            (f * t + o).to_bits(),
+            "row {k}: {m} against {f}*{t}+{o}"
+        );
+    }
+    // not the untransformed loop
+    let plain = system("plain", &format!("{PLANT}{CTRL}"), LOOP);
+    let p = simulate(&System::load(&plain).unwrap(), &spec).unwrap();
+    let _ = std::fs::remove_dir_all(&plain);
+    assert_ne!(p.col("plant.theta").unwrap(), theta);
+    // a transformation on a Boolean connection is refused
+    let wrong = r#"<ssd:Connection startElement="plant" startConnector="over_temperature" endElement="controller" endConnector="use_current_input"><ssc:LinearTransformation factor="2"/></ssd:Connection>"#;
+    let e = refusal(
+        &system("ltb", &format!("{PLANT}{CTRL}"), &format!("{LOOP}{wrong}")),
+        RunSpec::default(),
+    );
+    assert!(
+        e.contains("a LinearTransformation applies to Real connections"),
         "{e}"
     );
 }

@@ -116,6 +116,53 @@ fn vars_of(fmu: &Fmu) -> HashMap<String, VarInfo> {
         .collect()
 }
 
+/// The linear map (factor, offset) from a value in unit `a` of one FMU to unit `b` of
+/// another, from their UnitDefinitions (SI value = factor·v + offset): None when the
+/// names are equal or either variable has no unit; an error when a unit is not defined
+/// or their base units differ.
+fn unit_conversion(
+    (ma, ua): (&model_description::FmiModelDescription, Option<&str>),
+    (mb, ub): (&model_description::FmiModelDescription, Option<&str>),
+) -> Result<Option<(f64, f64)>, String> {
+    let (Some(ua), Some(ub)) = (ua, ub) else {
+        return Ok(None);
+    };
+    if ua == ub {
+        return Ok(None);
+    }
+    let base = |md: &model_description::FmiModelDescription, u: &str| {
+        md.unit_definitions
+            .iter()
+            .flat_map(|d| &d.units)
+            .find(|x| x.name == u)
+            .and_then(|x| x.base_unit.clone())
+            .ok_or_else(|| {
+                format!(
+                    "the units differ (\"{ua}\" and \"{ub}\") and {} defines no BaseUnit for \"{u}\", \
+                     so the value cannot be converted",
+                    md.model_name
+                )
+            })
+    };
+    let (ba, bb) = (base(ma, ua)?, base(mb, ub)?);
+    let dims = |b: &model_description::xml::XBaseUnit| {
+        [b.kg, b.m, b.s, b.a, b.k, b.mol, b.cd, b.rad].map(|e| e.unwrap_or(0))
+    };
+    if dims(&ba) != dims(&bb) {
+        return Err(format!(
+            "the units \"{ua}\" and \"{ub}\" have different base units (kg, m, s, A, K, mol, cd, rad \
+             exponents {:?} and {:?}): the value cannot be converted",
+            dims(&ba),
+            dims(&bb)
+        ));
+    }
+    let (fa, oa) = (ba.factor.unwrap_or(1.0), ba.offset.unwrap_or(0.0));
+    let (fb, ob) = (bb.factor.unwrap_or(1.0), bb.offset.unwrap_or(0.0));
+    // v_b = (fa·v_a + oa − ob) / fb; names for the same unit (N.m and J) pass unchanged
+    let (f, o) = (fa / fb, (oa - ob) / fb);
+    Ok((f != 1.0 || o != 0.0).then_some((f, o)))
+}
+
 /// `*` matches any run of characters.
 pub fn glob(pattern: &str, text: &str) -> bool {
     let parts: Vec<&str> = pattern.split('*').collect();
@@ -587,18 +634,16 @@ impl<'s> Simulation<'s> {
                     vb.ty.name()
                 ));
             }
-            // the value passes unchanged: different units would be a silent wrong number
-            // (unless the file transforms it itself)
-            if let (Some(ua), Some(ub), None) = (&va.unit, &vb.unit, &c.linear) {
-                if ua != ub {
-                    return Err(format!(
-                        "{what}: the units differ ({}.{} is in \"{ua}\", {}.{} in \"{ub}\"): this \
-                         master passes values unchanged and does not convert units on connections (an \
-                         ssc:LinearTransformation on the connection may)",
-                        c.from.0, c.from.1, c.to.0, c.to.1
-                    ));
-                }
-            }
+            // different units: converted through the FMUs' unit definitions, or refused
+            let conv = if c.linear.is_some() || c.suppress_unit_conversion {
+                None
+            } else {
+                unit_conversion(
+                    (&comps[a].slave.fmu.md, va.unit.as_deref()),
+                    (&comps[b].slave.fmu.md, vb.unit.as_deref()),
+                )
+                .map_err(|e| format!("{what}: {e}"))?
+            };
             let src = format!("{}.{}", c.from.0, c.from.1);
             if let Some(other) = sources.insert((b, c.to.1.clone()), src.clone()) {
                 return Err(format!(
@@ -614,7 +659,7 @@ impl<'s> Simulation<'s> {
             links.push(Link {
                 from: (a, va.ty, k),
                 to: (b, vb),
-                lin: c.linear,
+                lin: c.linear.or(conv),
             });
         }
         for l in &links {

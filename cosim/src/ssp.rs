@@ -298,6 +298,12 @@ pub struct Connection {
     #[serde(rename = "@endConnector")]
     pub end_connector: String,
     #[serde(
+        rename = "@suppressUnitConversion",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub suppress_unit_conversion: Option<bool>,
+    #[serde(
         rename(
             serialize = "ssc:LinearTransformation",
             deserialize = "LinearTransformation"

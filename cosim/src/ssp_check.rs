@@ -55,6 +55,7 @@ const SSD: &[Rule] = &[
             "startConnector",
             "endElement",
             "endConnector",
+            "suppressUnitConversion",
         ],
     ),
     (
@@ -244,10 +245,6 @@ pub fn check(xml: &str, file: &str, is_ssd: bool) -> Result<(), String> {
                     }
                     if !attrs.contains(&lk.as_str()) {
                         let detail = match lk.as_str() {
-                            "suppressUnitConversion" => {
-                                "this master does not convert units on connections (it refuses \
-                                 connections whose units differ), so there is nothing to suppress"
-                            }
                             "sourceBase" => {
                                 "parameter sources are resolved against the SSD's folder only"
                             }
@@ -349,8 +346,8 @@ mod tests {
                 "<ssd:ParameterMapping> inside <ParameterBinding> is refused: parameter mappings",
             ),
             (
-                r#"<ssd:Connections><ssd:Connection startElement="a" startConnector="x" endElement="b" endConnector="y" suppressUnitConversion="true"/></ssd:Connections>"#,
-                "attribute suppressUnitConversion=\"true\" of <ssd:Connection> is refused",
+                r#"<ssd:Connections><ssd:Connection startElement="a" startConnector="x" endElement="b" endConnector="y" supressUnitConversion="true"/></ssd:Connections>"#,
+                "attribute supressUnitConversion=\"true\" of <ssd:Connection> is refused",
             ),
             (
                 r#"<ssd:Elements><ssd:SignalDictionaryReference name="d" dictionary="x"/></ssd:Elements>"#,

@@ -28,6 +28,8 @@ pub struct ConnectionDef {
     pub to: (String, String),
     /// A LinearTransformation: the input gets factor·x + offset.
     pub linear: Option<(f64, f64)>,
+    /// suppressUnitConversion="true": the value passes unchanged whatever the units.
+    pub suppress_unit_conversion: bool,
 }
 
 /// A parameter (or input start value) from a parameter binding.
@@ -336,6 +338,7 @@ impl System {
                 from: (a.clone(), c.start_connector.clone()),
                 to: (b.clone(), c.end_connector.clone()),
                 linear: c.linear.map(|l| (l.factor, l.offset)),
+                suppress_unit_conversion: c.suppress_unit_conversion == Some(true),
             });
         }
         for b in &bindings {

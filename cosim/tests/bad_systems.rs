@@ -191,9 +191,7 @@ fn a_connection_between_different_units_is_refused() {
         RunSpec::default(),
     );
     assert!(
-        e.contains("plant.omega -> controller.theta_meas: the units differ")
-            && e.contains("\"rad/s\"")
-            && e.contains("\"rad\""),
+        e.contains("plant.omega -> controller.theta_meas: the units \"rad/s\" and \"rad\" have different base units"),
         "{e}"
     );
     // a connector that declares another unit than its FMU's variable
@@ -326,5 +324,82 @@ fn a_linear_transformation_scales_the_connection() {
     assert!(
         e.contains("a LinearTransformation applies to Real connections"),
         "{e}"
+    );
+}
+
+/// The controller FMU with its theta_meas declared in deg (a unit its UnitDefinitions
+/// has, BaseUnit rad factor pi/180): what another exporter's FMU in degrees looks like.
+fn controller_in_degrees(dir: &Path) {
+    use std::io::{Read, Write};
+    let src = dist().join("AnftsmcController.fmu");
+    let mut z = zip::ZipArchive::new(std::fs::File::open(src).unwrap()).unwrap();
+    let out = std::fs::File::create(dir.join("resources/AnftsmcController.fmu")).unwrap();
+    let mut w = zip::ZipWriter::new(out);
+    for i in 0..z.len() {
+        let mut f = z.by_index(i).unwrap();
+        let name = f.name().unwrap().into_owned();
+        let mut data = Vec::new();
+        f.read_to_end(&mut data).unwrap();
+        if name == "modelDescription.xml" {
+            let md = String::from_utf8(data).unwrap();
+            let at = md.find("name=\"theta_meas\"").unwrap();
+            let u = at + md[at..].find("unit=\"rad\"").unwrap();
+            data = format!("{}unit=\"deg\"{}", &md[..u], &md[u + 10..]).into_bytes();
+        }
+        w.start_file(name, zip::write::SimpleFileOptions::default())
+            .unwrap();
+        w.write_all(&data).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// rad into deg: the master converts through the two FMUs' unit definitions, and
+/// suppressUnitConversion passes the number unchanged.
+#[test]
+fn a_connection_from_rad_to_deg_is_converted() {
+    let run = |conn: &str| {
+        let dir = system("deg", &format!("{PLANT}{CTRL}"), conn);
+        controller_in_degrees(&dir);
+        let spec = RunSpec {
+            stop_time: Some(4.0),
+            record: vec!["plant.theta".into(), "controller.theta_meas".into()],
+            // open loop (the FMU still computes in rad, so its law is meaningless here), and
+            // within its theta_meas bound of 10 (now degrees): 0.15 A for 4 s, about 7 deg
+            stimuli: vec![Stimulus::new("plant.current", Shape::Constant(0.15), None)],
+            ..Default::default()
+        };
+        let r = simulate(&System::load(&dir).unwrap(), &spec);
+        let _ = std::fs::remove_dir_all(&dir);
+        r.unwrap()
+    };
+    let meas_only = r#"<ssd:Connection startElement="plant" startConnector="theta" endElement="controller" endConnector="theta_meas"/>"#;
+    let r = run(meas_only);
+    let (theta, meas) = (
+        r.col("plant.theta").unwrap(),
+        r.col("controller.theta_meas").unwrap(),
+    );
+    let top = theta.iter().cloned().fold(0.0, f64::max);
+    assert!(top > 0.02, "the finger did not move: {top} rad");
+    let f = 1.0 / 0.017453292519943295;
+    for (k, (&t, &m)) in theta.iter().zip(meas).enumerate() {
+        assert_eq!(
+            m.to_bits(),
+            (f * t + 0.0).to_bits(),
+            "row {k}: {m} deg against {t} rad"
+        );
+    }
+    let suppressed = meas_only.replacen(
+        "endConnector=\"theta_meas\"/>",
+        "endConnector=\"theta_meas\" suppressUnitConversion=\"true\"/>",
+        1,
+    );
+    let r = run(&suppressed);
+    let (theta, meas) = (
+        r.col("plant.theta").unwrap(),
+        r.col("controller.theta_meas").unwrap(),
+    );
+    assert_eq!(
+        theta, meas,
+        "suppressUnitConversion passes the value unchanged"
     );
 }

@@ -136,6 +136,10 @@ pub struct XBaseUnit {
     pub a: Option<i32>,
     #[serde(rename = "@K", default, skip_serializing_if = "Option::is_none")]
     pub k: Option<i32>,
+    #[serde(rename = "@mol", default, skip_serializing_if = "Option::is_none")]
+    pub mol: Option<i32>,
+    #[serde(rename = "@cd", default, skip_serializing_if = "Option::is_none")]
+    pub cd: Option<i32>,
     #[serde(rename = "@rad", default, skip_serializing_if = "Option::is_none")]
     pub rad: Option<i32>,
     #[serde(
@@ -378,6 +382,8 @@ pub fn build(
                     a: nz(u.base.a),
                     k: nz(u.base.k),
                     rad: nz(u.base.rad),
+                    mol: None,
+                    cd: None,
                     factor: (u.base.factor != 1.0).then_some(u.base.factor),
                     offset: (u.base.offset != 0.0).then_some(u.base.offset),
                 }),

@@ -163,6 +163,7 @@ pub fn files(
                         start_connector: c.1.clone(),
                         end_element: Some(c.2.clone()),
                         end_connector: c.3.clone(),
+                        suppress_unit_conversion: None,
                         linear: None,
                     })
                     .collect(),

@@ -262,6 +262,110 @@ pub struct ParameterBinding {
         skip_serializing_if = "Option::is_none"
     )]
     pub values: Option<ParameterValues>,
+    #[serde(
+        rename(serialize = "ssd:ParameterMapping", deserialize = "ParameterMapping"),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub mapping: Option<ParameterMappingRef>,
+}
+
+/// `<ssd:ParameterMapping source="...">` (an .ssm file) or with the mapping inline.
+#[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
+pub struct ParameterMappingRef {
+    #[serde(rename = "@source", default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
+    #[serde(
+        rename(serialize = "ssm:ParameterMapping", deserialize = "ParameterMapping"),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub inline: Option<ParameterMapping>,
+}
+
+/// An SSM parameter mapping: which parameter of the source goes to which target, and how
+/// its value is transformed on the way.
+#[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
+pub struct ParameterMapping {
+    #[serde(rename = "@version", default)]
+    pub version: String,
+    #[serde(
+        rename(serialize = "ssm:MappingEntry", deserialize = "MappingEntry"),
+        default
+    )]
+    pub entries: Vec<MappingEntry>,
+}
+
+#[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
+pub struct MappingEntry {
+    #[serde(rename = "@source")]
+    pub source: String,
+    #[serde(rename = "@target")]
+    pub target: String,
+    #[serde(
+        rename = "@suppressUnitConversion",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub suppress_unit_conversion: Option<bool>,
+    #[serde(
+        rename(
+            serialize = "ssc:LinearTransformation",
+            deserialize = "LinearTransformation"
+        ),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub linear: Option<LinearTransformation>,
+    #[serde(
+        rename(
+            serialize = "ssc:BooleanMappingTransformation",
+            deserialize = "BooleanMappingTransformation"
+        ),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub boolean_map: Option<MapEntries>,
+    #[serde(
+        rename(
+            serialize = "ssc:IntegerMappingTransformation",
+            deserialize = "IntegerMappingTransformation"
+        ),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub integer_map: Option<MapEntries>,
+    #[serde(
+        rename(
+            serialize = "ssc:EnumerationMappingTransformation",
+            deserialize = "EnumerationMappingTransformation"
+        ),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub enumeration_map: Option<MapEntries>,
+}
+
+/// The `<ssc:MapEntry source="..." target="..."/>` of a mapping transformation.
+#[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
+pub struct MapEntries {
+    #[serde(rename(serialize = "ssc:MapEntry", deserialize = "MapEntry"), default)]
+    pub entries: Vec<MapEntry>,
+}
+
+#[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
+pub struct MapEntry {
+    #[serde(rename = "@source")]
+    pub source: String,
+    #[serde(rename = "@target")]
+    pub target: String,
+}
+
+impl ParameterMapping {
+    pub fn parse(xml: &str, what: &str) -> Result<ParameterMapping, String> {
+        crate::ssp_check::check_mapping(xml, what)?;
+        quick_xml::de::from_str(xml).map_err(|e| format!("{what}: {e}"))
+    }
 }
 
 #[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
@@ -603,7 +707,7 @@ impl Ssd {
         to_xml(self)
     }
     pub fn parse(xml: &str) -> Result<Ssd, String> {
-        crate::ssp_check::check(xml, "SystemStructure.ssd", true)?;
+        crate::ssp_check::check(xml, "SystemStructure.ssd", crate::ssp_check::Kind::Ssd)?;
         quick_xml::de::from_str(xml).map_err(|e| format!("SystemStructure.ssd: {e}"))
     }
 }
@@ -613,7 +717,7 @@ impl ParameterSet {
         to_xml(self)
     }
     pub fn parse(xml: &str, what: &str) -> Result<ParameterSet, String> {
-        crate::ssp_check::check(xml, what, false)?;
+        crate::ssp_check::check(xml, what, crate::ssp_check::Kind::Ssv)?;
         quick_xml::de::from_str(xml).map_err(|e| format!("{what}: {e}"))
     }
 }

@@ -46,6 +46,11 @@ const SSD: &[Rule] = &[
         &["source", "prefix", "type"],
     ),
     ("ParameterValues", &["ParameterBinding"], &[]),
+    (
+        "ParameterMapping",
+        &["ParameterBinding"],
+        &["source", "type"],
+    ),
     ("Connections", &["System"], &[]),
     (
         "Connection",
@@ -97,6 +102,34 @@ const SSV: &[Rule] = &[
     ("Annotation", &["Annotations"], &["type"]),
 ];
 
+const SSM: &[Rule] = &[
+    ("ParameterMapping", &["", "ParameterMapping"], &["version"]),
+    (
+        "MappingEntry",
+        &["ParameterMapping"],
+        &["source", "target", "suppressUnitConversion"],
+    ),
+    (
+        "LinearTransformation",
+        &["MappingEntry"],
+        &["factor", "offset"],
+    ),
+    ("BooleanMappingTransformation", &["MappingEntry"], &[]),
+    ("IntegerMappingTransformation", &["MappingEntry"], &[]),
+    ("EnumerationMappingTransformation", &["MappingEntry"], &[]),
+    (
+        "MapEntry",
+        &[
+            "BooleanMappingTransformation",
+            "IntegerMappingTransformation",
+            "EnumerationMappingTransformation",
+        ],
+        &["source", "target"],
+    ),
+    ("Annotations", &["ParameterMapping", "MappingEntry"], &[]),
+    ("Annotation", &["Annotations"], &["type"]),
+];
+
 /// Inside `<ssc:Annotation type="com.opensimulationplatform">`: the step sizes.
 const OSP: &[Rule] = &[
     ("StepSizeHint", &["Annotation"], &["value"]),
@@ -134,9 +167,6 @@ fn why(elem: &str) -> &'static str {
             "mapping transformations are not supported (a LinearTransformation on a Real \
              connection is): the connection would pass the value untransformed"
         }
-        "ParameterMapping" => {
-            "parameter mappings are not supported: the mapped names would bind to nothing"
-        }
         "Units" | "Unit" | "BaseUnit" => {
             "unit definitions in system files are not supported; values with a `unit` this master \
              knows (deg, degC, mm, g, ms, MPa, ...) are converted into the FMU's unit"
@@ -161,7 +191,20 @@ fn local(name: &str) -> String {
 
 /// Refuse `xml` (the text of `file`, an SSD or an SSV) if it holds an element or attribute
 /// this master does not read, with a message that names it.
-pub fn check(xml: &str, file: &str, is_ssd: bool) -> Result<(), String> {
+/// The kind of SSP file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Ssd,
+    Ssv,
+    Ssm,
+}
+
+/// `check` for an .ssm file.
+pub fn check_mapping(xml: &str, file: &str) -> Result<(), String> {
+    check(xml, file, Kind::Ssm)
+}
+
+pub fn check(xml: &str, file: &str, kind: Kind) -> Result<(), String> {
     let mut reader = Reader::from_str(xml);
     let mut stack: Vec<String> = Vec::new();
     // depth at which a skipped subtree began (an annotation of another tool, geometry)
@@ -206,15 +249,15 @@ pub fn check(xml: &str, file: &str, is_ssd: bool) -> Result<(), String> {
             } else {
                 let table: &[Rule] = if osp_depth.is_some() {
                     OSP
-                } else if is_ssd {
-                    // an inline parameter set is SSV inside the SSD
-                    if stack.iter().any(|e| e == "ParameterValues") {
-                        SSV
-                    } else {
-                        SSD
-                    }
                 } else {
-                    SSV
+                    match kind {
+                        // inline parameter sets and mappings are SSV and SSM inside the SSD
+                        Kind::Ssd if stack.iter().any(|e| e == "ParameterValues") => SSV,
+                        Kind::Ssd if stack.iter().any(|e| e == "ParameterMapping") => SSM,
+                        Kind::Ssd => SSD,
+                        Kind::Ssv => SSV,
+                        Kind::Ssm => SSM,
+                    }
                 };
                 let Some((_, parents, attrs)) = table
                     .iter()
@@ -265,6 +308,14 @@ pub fn check(xml: &str, file: &str, is_ssd: bool) -> Result<(), String> {
                                  as Co-Simulation"
                             )))
                         }
+                        ("ParameterMapping", "type")
+                            if v != "application/x-ssp-parameter-mapping" =>
+                        {
+                            return Err(at(format!(
+                                "<{name}> type=\"{v}\" is refused: only SSM parameter mappings \
+                                 (application/x-ssp-parameter-mapping) are read"
+                            )))
+                        }
                         ("ParameterBinding", "type") if v != "application/x-ssp-parameter-set" => {
                             return Err(at(format!(
                                 "<{name}> type=\"{v}\" is refused: only SSV parameter sets \
@@ -299,7 +350,7 @@ pub fn check(xml: &str, file: &str, is_ssd: bool) -> Result<(), String> {
 
 #[cfg(test)]
 mod tests {
-    use super::check;
+    use super::{check, Kind};
 
     const HEAD: &str =
         r#"<ssd:SystemStructureDescription xmlns:ssd="x" xmlns:ssc="y" version="1.0" name="s">"#;
@@ -325,7 +376,7 @@ mod tests {
             </ssd:Annotations></ssd:Component></ssd:Elements>
             <ssd:Connections><ssd:Connection startElement="a" startConnector="x" endElement="a" endConnector="y"/></ssd:Connections>"#,
         );
-        check(&ok, "f.ssd", true).unwrap();
+        check(&ok, "f.ssd", Kind::Ssd).unwrap();
     }
 
     #[test]
@@ -342,8 +393,8 @@ mod tests {
                 "attribute scale=\"2\" of <ssc:LinearTransformation> is refused",
             ),
             (
-                r#"<ssd:ParameterBindings><ssd:ParameterBinding source="p.ssv"><ssd:ParameterMapping source="m.ssm"/></ssd:ParameterBinding></ssd:ParameterBindings>"#,
-                "<ssd:ParameterMapping> inside <ParameterBinding> is refused: parameter mappings",
+                r#"<ssd:ParameterBindings><ssd:ParameterBinding source="p.ssv"><ssd:ParameterMapping source="m.ssm" sourceBase="component"/></ssd:ParameterBinding></ssd:ParameterBindings>"#,
+                "attribute sourceBase=\"component\" of <ssd:ParameterMapping> is refused: parameter sources",
             ),
             (
                 r#"<ssd:Connections><ssd:Connection startElement="a" startConnector="x" endElement="b" endConnector="y" supressUnitConversion="true"/></ssd:Connections>"#,
@@ -362,7 +413,7 @@ mod tests {
                 "<ssc:Enumeration> inside <Connector> is refused",
             ),
         ] {
-            let e = check(&ssd(body), "f.ssd", true).unwrap_err();
+            let e = check(&ssd(body), "f.ssd", Kind::Ssd).unwrap_err();
             assert!(e.contains(want), "{e}\n  wanted: {want}");
             assert!(e.starts_with("f.ssd, line "), "{e}");
         }
@@ -373,7 +424,7 @@ mod tests {
         let ssv = r#"<ssv:ParameterSet xmlns:ssv="z" version="1.0" name="p">
 <ssv:Parameters><ssv:Parameter name="x"><ssv:Real value="1" unit="deg"/></ssv:Parameter></ssv:Parameters>
 <ssv:Units><ssc:Unit name="deg"/></ssv:Units></ssv:ParameterSet>"#;
-        let e = check(ssv, "p.ssv", false).unwrap_err();
+        let e = check(ssv, "p.ssv", Kind::Ssv).unwrap_err();
         assert!(
             e.contains(
                 "p.ssv, line 3: <ssv:Units> inside <ParameterSet> is refused: unit definitions"
@@ -384,7 +435,7 @@ mod tests {
             &ssv.replace("<ssv:Units><ssc:Unit name=\"deg\"/></ssv:Units>", "")
                 .replace("value=\"1\"", "value=\"1\" typo=\"2\""),
             "p.ssv",
-            false,
+            Kind::Ssv,
         )
         .unwrap_err();
         assert!(

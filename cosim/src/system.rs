@@ -5,7 +5,9 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use crate::ssp::{Literal, ParameterBinding, ParameterSet, Ssd};
+use crate::ssp::{
+    Literal, MapEntries, MappingEntry, ParameterBinding, ParameterMapping, ParameterSet, Ssd,
+};
 
 /// One component: an FMU instance of the system.
 #[derive(Clone, Debug, PartialEq)]
@@ -109,6 +111,30 @@ fn bindings_of(
             ))
         }
     };
+    let mapping = match &pb.mapping {
+        None => None,
+        Some(m) => Some(match (&m.source, &m.inline) {
+            (None, Some(inline)) => inline.clone(),
+            (Some(src), None) => {
+                let path = root.join(src.trim_start_matches("./"));
+                let text = std::fs::read_to_string(&path).map_err(|e| {
+                    format!("{where_}: parameter mapping source \"{src}\" cannot be read ({e})")
+                })?;
+                ParameterMapping::parse(&text, src)?
+            }
+            (Some(src), Some(_)) => {
+                return Err(format!(
+                    "{where_}: ssd:ParameterMapping has both a source (\"{src}\") and an inline mapping"
+                ))
+            }
+            (None, None) => {
+                return Err(format!(
+                    "{where_}: ssd:ParameterMapping needs a source or an inline ssm:ParameterMapping"
+                ))
+            }
+        }),
+    };
+    let mut used = vec![false; mapping.as_ref().map_or(0, |m| m.entries.len())];
     for p in &set.parameters.parameters {
         let Some(value) = p.literal() else {
             return Err(format!(
@@ -116,13 +142,27 @@ fn bindings_of(
                 p.name
             ));
         };
-        let name = match &pb.prefix {
-            Some(pre) => p
-                .name
-                .strip_prefix(pre.as_str())
-                .unwrap_or(&p.name)
-                .to_owned(),
-            None => p.name.clone(),
+        // SSP 1.0: the prefix is prepended to every name in the parameter source (a set of
+        // bare names bound at system level to one component with prefix "plant.")
+        let name = format!("{}{}", pb.prefix.as_deref().unwrap_or(""), p.name);
+        // a mapping entry renames the parameter and transforms its value; a parameter no
+        // entry names is applied by its own name, as it would be without a mapping
+        let mut unit = p.real.as_ref().and_then(|r| r.unit.clone());
+        let (name, value) = match mapping.as_ref().and_then(|m| {
+            m.entries
+                .iter()
+                .position(|e| e.source == name)
+                .map(|i| (i, &m.entries[i]))
+        }) {
+            None => (name, value),
+            Some((i, e)) => {
+                used[i] = true;
+                let what = format!("{origin}: mapping entry {} -> {}", e.source, e.target);
+                if e.suppress_unit_conversion == Some(true) {
+                    unit = None;
+                }
+                (e.target.clone(), map_value(e, value, &what)?)
+            }
         };
         let (comp, var) = match component {
             Some(c) => (c.to_owned(), name),
@@ -139,11 +179,74 @@ fn bindings_of(
             component: comp,
             variable: var,
             value,
-            unit: p.real.as_ref().and_then(|r| r.unit.clone()),
+            unit,
             origin: origin.clone(),
         });
     }
+    // an entry whose source the set does not have maps nothing: a misspelt name
+    if let Some(m) = &mapping {
+        if let Some(i) = used.iter().position(|u| !u) {
+            return Err(format!(
+                "{where_}: the parameter mapping's entry {} -> {} names no parameter of {origin} \
+                 (after the prefix)",
+                m.entries[i].source, m.entries[i].target
+            ));
+        }
+    }
     Ok(())
+}
+
+/// A parameter value through a mapping entry's transformation.
+fn map_value(e: &MappingEntry, v: Literal, what: &str) -> Result<Literal, String> {
+    let n = [
+        e.linear.is_some(),
+        e.boolean_map.is_some(),
+        e.integer_map.is_some(),
+        e.enumeration_map.is_some(),
+    ]
+    .iter()
+    .filter(|&&x| x)
+    .count();
+    if n > 1 {
+        return Err(format!("{what}: more than one transformation"));
+    }
+    let lookup = |m: &MapEntries, key: &str, ty: &str| {
+        m.entries
+            .iter()
+            .find(|x| x.source == key)
+            .map(|x| x.target.clone())
+            .ok_or_else(|| format!("{what}: the {ty} mapping has no entry for {key}"))
+    };
+    Ok(match (v, e) {
+        (v, MappingEntry { linear: None, boolean_map: None, integer_map: None, enumeration_map: None, .. }) => v,
+        (Literal::Real(x), MappingEntry { linear: Some(l), .. }) => Literal::Real(l.factor * x + l.offset),
+        (Literal::Integer(i), MappingEntry { linear: Some(l), .. }) => Literal::Real(l.factor * i as f64 + l.offset),
+        (Literal::Boolean(b), MappingEntry { boolean_map: Some(m), .. }) => {
+            let t = lookup(m, if b { "true" } else { "false" }, "Boolean")?;
+            match t.as_str() {
+                "true" | "1" => Literal::Boolean(true),
+                "false" | "0" => Literal::Boolean(false),
+                _ => return Err(format!("{what}: Boolean mapping target \"{t}\" is not a Boolean")),
+            }
+        }
+        (Literal::Integer(i), MappingEntry { integer_map: Some(m), .. }) => {
+            let t = lookup(m, &i.to_string(), "Integer")?;
+            Literal::Integer(
+                t.parse()
+                    .map_err(|_| format!("{what}: Integer mapping target \"{t}\" is not an integer"))?,
+            )
+        }
+        (Literal::String(s), MappingEntry { enumeration_map: Some(m), .. }) => {
+            Literal::String(lookup(m, &s, "Enumeration")?)
+        }
+        (v, _) => {
+            return Err(format!(
+                "{what}: the transformation does not apply to the value {v} (LinearTransformation takes \
+                 a Real or Integer, BooleanMappingTransformation a Boolean, IntegerMappingTransformation \
+                 an Integer, EnumerationMappingTransformation a String)"
+            ))
+        }
+    })
 }
 
 /// The modelDescription inside an .fmu file.

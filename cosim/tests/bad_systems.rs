@@ -224,16 +224,15 @@ fn what_this_master_would_ignore_is_refused_with_its_name() {
         e.contains("<ssc:IntegerMappingTransformation> inside <Connection> is refused"),
         "{e}"
     );
-    let mapped = PLANT.replace(
-        "/>",
-        r#"><ssd:ParameterBindings><ssd:ParameterBinding source="resources/p.ssv"><ssd:ParameterMapping source="resources/m.ssm"/></ssd:ParameterBinding></ssd:ParameterBindings></ssd:Component>"#,
-    );
+    let dict = r#"<ssd:SignalDictionaryReference name="d" dictionary="signals"/>"#;
     let e = refusal(
-        &system("map", &format!("{mapped}{CTRL}"), LOOP),
+        &system("dict", &format!("{PLANT}{CTRL}{dict}"), LOOP),
         RunSpec::default(),
     );
     assert!(
-        e.contains("<ssd:ParameterMapping> inside <ParameterBinding> is refused"),
+        e.contains(
+            "<ssd:SignalDictionaryReference> inside <Elements> is refused: signal dictionaries"
+        ),
         "{e}"
     );
 }
@@ -401,5 +400,120 @@ fn a_connection_from_rad_to_deg_is_converted() {
     assert_eq!(
         theta, meas,
         "suppressUnitConversion passes the value unchanged"
+    );
+}
+
+/// SSP's `prefix` is prepended to the names of the set: a component's set of bare names
+/// bound at system level with prefix "plant." reaches plant.Ta.
+#[test]
+fn a_binding_prefix_is_prepended() {
+    let set = |names: &str| {
+        format!(
+            r#"<ssd:ParameterBindings><ssd:ParameterBinding prefix="plant."><ssd:ParameterValues><ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" version="1.0" name="p"><ssv:Parameters><ssv:Parameter name="{names}"><ssv:Real value="300"/></ssv:Parameter></ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>"#
+        )
+    };
+    let run = |bindings: String| {
+        let dir = system("prefix", &format!("{PLANT}{CTRL}"), LOOP);
+        let ssd = dir.join("SystemStructure.ssd");
+        let text = std::fs::read_to_string(&ssd).unwrap();
+        let text = text.replacen("<ssd:Elements>", &format!("{bindings}<ssd:Elements>"), 1);
+        std::fs::write(&ssd, text).unwrap();
+        let spec = RunSpec {
+            record: vec!["plant.T_wire".into()],
+            ..Default::default()
+        };
+        let r = System::load(&dir).and_then(|s| simulate(&s, &spec));
+        let _ = std::fs::remove_dir_all(&dir);
+        r
+    };
+    let t = run(set("Ta")).unwrap().col("plant.T_wire").unwrap()[0];
+    assert_eq!(t, 300.0, "Ta = 300 K through the prefix");
+    // the prefix is not stripped from a name that already has it
+    let e = run(set("plant.Ta")).unwrap_err();
+    assert!(
+        e.contains("plant.plant.Ta") || e.contains("\"plant.Ta\""),
+        "{e}"
+    );
+}
+
+/// A parameter mapping (SSM): inline or from a file, renaming the source's parameters and
+/// transforming their values; an entry that maps nothing and a mapping that does not
+/// apply are refused.
+#[test]
+fn a_parameter_mapping_renames_and_transforms() {
+    const SSV_NS: &str = "http://ssp-standard.org/SSP1/SystemStructureParameterValues";
+    const SSM_NS: &str = "http://ssp-standard.org/SSP1/SystemStructureParameterMapping";
+    let run = |params: &str, mapping: &str, ssm_file: Option<&str>| {
+        let plant = PLANT.replace(
+            "/>",
+            &format!(
+                r#"><ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues><ssv:ParameterSet xmlns:ssv="{SSV_NS}" version="1.0" name="p"><ssv:Parameters>{params}</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues>{mapping}</ssd:ParameterBinding></ssd:ParameterBindings></ssd:Component>"#
+            ),
+        );
+        let dir = system("ssm", &format!("{plant}{CTRL}"), LOOP);
+        if let Some(text) = ssm_file {
+            std::fs::write(dir.join("resources/m.ssm"), text).unwrap();
+        }
+        let spec = RunSpec {
+            record: vec!["plant.T_wire".into()],
+            ..Default::default()
+        };
+        let r = System::load(&dir).and_then(|s| simulate(&s, &spec));
+        let _ = std::fs::remove_dir_all(&dir);
+        r.map(|r| r.col("plant.T_wire").unwrap()[0])
+    };
+    let entries = |body: &str| {
+        format!(
+            r#"<ssm:ParameterMapping xmlns:ssm="{SSM_NS}" xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" version="1.0">{body}</ssm:ParameterMapping>"#
+        )
+    };
+    // renamed, with the value's unit converted: 22 degC
+    let inline = format!(
+        "<ssd:ParameterMapping>{}</ssd:ParameterMapping>",
+        entries(r#"<ssm:MappingEntry source="ambient" target="Ta"/>"#)
+    );
+    let t = run(
+        r#"<ssv:Parameter name="ambient"><ssv:Real value="22" unit="degC"/></ssv:Parameter>"#,
+        &inline,
+        None,
+    )
+    .unwrap();
+    assert_eq!(t.to_bits(), (22.0 + 273.15f64).to_bits());
+    // from a file, through a LinearTransformation: 71.6 degF
+    let (f, o): (f64, f64) = (5.0 / 9.0, 255.372_222_222_222_2);
+    let file = entries(&format!(
+        r#"<ssm:MappingEntry source="ambient_F" target="Ta"><ssc:LinearTransformation factor="{f:?}" offset="{o:?}"/></ssm:MappingEntry>"#
+    ));
+    let t = run(
+        r#"<ssv:Parameter name="ambient_F"><ssv:Real value="71.6"/></ssv:Parameter>"#,
+        r#"<ssd:ParameterMapping source="resources/m.ssm"/>"#,
+        Some(&file),
+    )
+    .unwrap();
+    assert_eq!(t.to_bits(), (f * 71.6 + o).to_bits());
+    // an entry whose source the set lacks (a typo) maps nothing: refused
+    let e = run(
+        r#"<ssv:Parameter name="ambient"><ssv:Real value="295"/></ssv:Parameter>"#,
+        &format!(
+            "<ssd:ParameterMapping>{}</ssd:ParameterMapping>",
+            entries(r#"<ssm:MappingEntry source="ambiant" target="Ta"/>"#)
+        ),
+        None,
+    )
+    .unwrap_err();
+    assert!(e.contains("entry ambiant -> Ta names no parameter"), "{e}");
+    // a Boolean mapping on a Real value does not apply
+    let e = run(
+        r#"<ssv:Parameter name="ambient"><ssv:Real value="295"/></ssv:Parameter>"#,
+        &format!(
+            "<ssd:ParameterMapping>{}</ssd:ParameterMapping>",
+            entries(r#"<ssm:MappingEntry source="ambient" target="Ta"><ssc:BooleanMappingTransformation><ssc:MapEntry source="true" target="false"/></ssc:BooleanMappingTransformation></ssm:MappingEntry>"#)
+        ),
+        None,
+    )
+    .unwrap_err();
+    assert!(
+        e.contains("the transformation does not apply to the value 295"),
+        "{e}"
     );
 }

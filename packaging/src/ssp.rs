@@ -108,6 +108,7 @@ pub fn files(
                 bindings: vec![ParameterBinding {
                     source: Some(file),
                     prefix: None,
+                    mapping: None,
                     values: None,
                 }],
             }
@@ -147,6 +148,7 @@ pub fn files(
                 bindings: vec![ParameterBinding {
                     source: Some(system_file),
                     prefix: None,
+                    mapping: None,
                     values: None,
                 }],
             }),

@@ -70,6 +70,10 @@ pub struct File {
     #[serde(default)]
     pub claim: Vec<Claim>,
     pub observers: Option<ObserversSpec>,
+    /// Drawings of a hand run: "figure" (the hand at the end of each posture window) and
+    /// "animation" (a GIF of the run).
+    #[serde(default)]
+    pub draw: Vec<String>,
 }
 
 #[derive(Deserialize, Debug, Clone)]
@@ -320,6 +324,10 @@ pub struct Experiment {
     pub observers: Option<Observers>,
     /// kind = "hand": the §10 section, with windows where posture and object hold.
     pub hand: bool,
+    /// draw = ["figure"] (or kind = "hand"): `<id>_hand.png`.
+    pub draw_figure: bool,
+    /// draw = ["animation"]: `<id>.gif`.
+    pub draw_animation: bool,
     /// What the user set, for the report: (what, value).
     pub settings: Vec<(String, String)>,
 }
@@ -785,6 +793,35 @@ impl Experiment {
         }
         let targets = Targets::of(&system).map_err(|e| at("system", "system", e))?;
         targets.check_file(&f, &at)?;
+        for d in &f.draw {
+            if d != "figure" && d != "animation" {
+                return Err(at(
+                    "draw",
+                    "draw",
+                    format!("\"{d}\": use \"figure\" and/or \"animation\""),
+                ));
+            }
+        }
+        if !f.draw.is_empty() {
+            let comps: Vec<(String, String)> = targets
+                .comps
+                .iter()
+                .map(|(n, m, _)| (n.clone(), m.clone()))
+                .collect();
+            let missing = crate::hand_drawing::missing(&comps);
+            if !missing.is_empty() {
+                return Err(at(
+                    "draw",
+                    "draw",
+                    format!(
+                        "the hand drawing needs a hand system (the components of SmaHand.ssp); {} has no {}",
+                        system_name,
+                        missing.join(", ")
+                    ),
+                ));
+            }
+            settings.push(("draw".into(), f.draw.join(", ")));
+        }
         Ok(Experiment {
             path: path.to_path_buf(),
             id,
@@ -804,6 +841,8 @@ impl Experiment {
             claims: f.claim,
             observers,
             hand,
+            draw_figure: hand || f.draw.iter().any(|d| d == "figure"),
+            draw_animation: f.draw.iter().any(|d| d == "animation"),
             settings,
         })
     }

@@ -2,7 +2,7 @@
 //! settling of fixed targets and the contact and grip of seeking fingers, per grip window
 //! when the object is held, per window the hottest and most stressed wire; plots of the
 //! angles with references and contact marks, of the grip torques, and a drawing of the
-//! hand in each posture.
+//! whole hand in each posture (crate::hand_drawing).
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -204,14 +204,20 @@ pub fn section(
     let _ = writeln!(
         s,
         "\n\"never\" in a time row: no contact, or not held at the window's end. Objects are presented only \
-         during their grip's window; the hand drawing shows every finger at its angle at the end of each window."
+         during their grip's window; the hand drawing shows every finger at its angle at the end of each posture window \
+         (docs/model-reference.md §5.1 says how it is drawn)."
     );
     let mut files = Vec::new();
     if plots {
         font();
         files.push(angles(out, exp, runs, &windows)?);
         files.push(grips(out, exp, runs, &windows)?);
-        files.push(drawing(out, exp, runs, &windows)?);
+        let (file, note) = drawing(out, exp, runs)?;
+        files.push(file);
+        let _ = writeln!(
+            s,
+            "\nThe hand at the end of each posture (docs/model-reference.md §5.1): {note}."
+        );
     }
     Ok((s, files))
 }
@@ -397,112 +403,14 @@ fn grips(
     Ok(file)
 }
 
-/// The hand at the end of every window: per finger its link at its angle and the
-/// presented object's circle in that finger's plane; one row per controller.
-fn drawing(
-    out: &Path,
-    exp: &Experiment,
-    runs: &[Run],
-    windows: &[(usize, usize, i64, i64)],
-) -> Result<String, String> {
+/// The hand at the end of every posture window, one drawing per posture and controller
+/// (crate::hand_drawing).
+fn drawing(out: &Path, exp: &Experiment, runs: &[Run]) -> Result<(String, String), String> {
     let file = format!("{}_hand.png", exp.id);
-    let shown: Vec<&(usize, usize, i64, i64)> = windows.iter().filter(|w| w.2 != 0).collect();
-    let (cw, ch) = (5 * 120, 200);
-    let path = out.join(&file);
-    let root = BitMapBackend::new(
-        &path,
-        (
-            shown.len() as u32 * cw as u32 + 20,
-            60 + runs.len() as u32 * ch,
-        ),
-    )
-    .into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let (top, body) = root.split_vertically(40);
-    top.titled(
-        &format!("{}: the hand at the end of each posture (finger link, object circle; side view per finger)", exp.title),
-        ("sans-serif", 20),
-    )
-    .map_err(|e| e.to_string())?;
-    let rows = body.split_evenly((runs.len(), shown.len()));
-    let link = 80.0; // mm, the drawn finger length
-    for (ri, r) in runs.iter().enumerate() {
-        let res = &r.results;
-        for (wi, &&(_, b, posture, object)) in shown.iter().enumerate() {
-            let cellarea = &rows[ri * shown.len() + wi];
-            let (head, fingers) = cellarea.split_vertically(24);
-            head.titled(
-                &format!("{}, {}", name(&POSTURES, posture), r.label),
-                ("sans-serif", 14),
-            )
-            .map_err(|e| e.to_string())?;
-            let parts = fingers.split_evenly((1, 5));
-            for (i, (f, area)) in FINGERS.iter().zip(parts.iter()).enumerate() {
-                let n = i + 1;
-                let th = res.need(&format!("plant_{f}.theta"))?[b - 1];
-                let mut chart = ChartBuilder::on(area)
-                    .caption(*f, ("sans-serif", 11))
-                    .margin(2)
-                    .build_cartesian_2d(-10.0..95.0, -90.0..45.0)
-                    .map_err(|e| e.to_string())?;
-                // the extended finger (dashed) and the joint
-                chart
-                    .draw_series(DashedLineSeries::new(
-                        vec![(0.0, 0.0), (link, 0.0)],
-                        3,
-                        3,
-                        BLACK.mix(0.3).into(),
-                    ))
-                    .map_err(|e| e.to_string())?;
-                if object > 0 {
-                    let o = object;
-                    let get = |k: &str| res.need(k).map(|c| c[0]);
-                    if get(&format!("object.object{o}_touches_{n}"))? != 0.0 {
-                        let rho = get(&format!("object.object{o}_radius"))?
-                            * get("object.radius_scale")?
-                            * 1e3;
-                        let d = get(&format!("object.object{o}_distance_{n}"))?
-                            * get("object.distance_scale")?
-                            * 1e3;
-                        let phi = get(&format!("object.object{o}_angle_{n}"))?
-                            + get("object.angle_offset")?;
-                        let (cx, cy) = (d * phi.cos(), -d * phi.sin());
-                        let pts: Vec<(f64, f64)> = (0..=72)
-                            .map(|k| {
-                                let a = k as f64 * std::f64::consts::TAU / 72.0;
-                                (cx + rho * a.cos(), cy + rho * a.sin())
-                            })
-                            .collect();
-                        chart
-                            .draw_series(std::iter::once(Polygon::new(
-                                pts.clone(),
-                                RGBColor(230, 190, 120).mix(0.6),
-                            )))
-                            .map_err(|e| e.to_string())?;
-                        chart
-                            .draw_series(LineSeries::new(pts, RGBColor(150, 100, 30)))
-                            .map_err(|e| e.to_string())?;
-                    }
-                }
-                chart
-                    .draw_series(LineSeries::new(
-                        vec![(0.0, 0.0), (link * th.cos(), -link * th.sin())],
-                        COLORS[ri % COLORS.len()].stroke_width(4),
-                    ))
-                    .map_err(|e| e.to_string())?;
-                chart
-                    .draw_series(std::iter::once(Circle::new((0.0, 0.0), 4, BLACK.filled())))
-                    .map_err(|e| e.to_string())?;
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        format!("{:.1}°", th.to_degrees()),
-                        (20.0, 8.0),
-                        ("sans-serif", 11),
-                    )))
-                    .map_err(|e| e.to_string())?;
-            }
-        }
-    }
-    root.present().map_err(|e| e.to_string())?;
-    Ok(file)
+    let recs = runs
+        .iter()
+        .map(|r| crate::hand_drawing::Recording::of(&r.label, &r.results))
+        .collect::<Result<Vec<_>, _>>()?;
+    let d = crate::hand_drawing::figure(&out.join(&file), &exp.title, &recs)?;
+    Ok((file, d.note()))
 }

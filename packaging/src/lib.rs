@@ -4,6 +4,7 @@
 pub mod experiment;
 pub mod fmu_docs;
 pub mod hand;
+pub mod hand_drawing;
 pub mod package;
 pub mod plots;
 pub mod report;

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use cosim::{Literal, StartValue};
-use packaging::{experiment, package, report, runner, soak};
+use packaging::{experiment, hand_drawing, package, report, runner, soak};
 
 #[derive(Parser)]
 #[command(
@@ -58,6 +58,11 @@ enum Cmd {
         /// CSV file to write (default: results/<system>.csv).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Draw the hand of a hand system (the components of SmaHand.ssp): FILE.gif, an
+        /// animation at 10 frames per simulated second; FILE.png, the hand at the end of
+        /// each posture window.
+        #[arg(long, value_name = "FILE")]
+        draw: Option<PathBuf>,
     },
     /// Run experiment files (or folders of them) and write CSVs, plots and REPORT.md.
     Run {
@@ -335,8 +340,42 @@ fn main() -> ExitCode {
             record,
             component_step,
             out,
+            draw,
         } => (|| {
             let sys = cosim::System::load(&system)?;
+            let gif = match &draw {
+                None => false,
+                Some(d) => {
+                    let gif = match d.extension().and_then(|x| x.to_str()) {
+                        Some("gif") => true,
+                        Some("png") => false,
+                        _ => {
+                            return Err(format!(
+                                "--draw {}: name a .gif (an animation of the run) or a .png (the hand at the end of each posture window)",
+                                d.display()
+                            ))
+                        }
+                    };
+                    let comps = sys
+                        .components
+                        .iter()
+                        .map(|c| {
+                            cosim::system::model_description(&c.fmu)
+                                .map(|md| (c.name.clone(), md.model_name))
+                        })
+                        .collect::<Result<Vec<_>, String>>()?;
+                    let missing = hand_drawing::missing(&comps);
+                    if !missing.is_empty() {
+                        return Err(format!(
+                            "--draw {}: the hand drawing needs a hand system (the components of SmaHand.ssp); {} has no {}",
+                            d.display(),
+                            sys.name,
+                            missing.join(", ")
+                        ));
+                    }
+                    gif
+                }
+            };
             let mut spec = cosim::RunSpec {
                 stop_time: stop,
                 step,
@@ -352,6 +391,20 @@ fn main() -> ExitCode {
                     .ok_or_else(|| format!("--component-step {c}: write component=step"))?;
                 let h = positive_seconds(v).map_err(|e| format!("--component-step {c}: {e}"))?;
                 spec.component_steps.push((k.to_owned(), h));
+            }
+            if draw.is_some() {
+                // what was asked (by default every output), and what the drawing needs
+                let mut need = hand_drawing::needs();
+                need.extend(
+                    sys.components_of(packaging::systems::CONTROLLER)?
+                        .iter()
+                        .map(|c| format!("{c}.kind")),
+                );
+                if spec.record.is_empty() {
+                    spec.record = runner::record_list(&sys, &need)?;
+                } else {
+                    spec.record.extend(need);
+                }
             }
             let t0 = std::time::Instant::now();
             let r = cosim::simulate(&sys, &spec)?;
@@ -376,6 +429,19 @@ fn main() -> ExitCode {
                 r.names.len() - 1,
                 out.display()
             );
+            if let Some(d) = &draw {
+                if let Some(p) = d.parent() {
+                    std::fs::create_dir_all(p).map_err(|e| format!("{}: {e}", p.display()))?;
+                }
+                let label = runner::ran_kind(&r).unwrap_or_else(|| sys.name.clone());
+                let rec = hand_drawing::Recording::of(&label, &r)?;
+                let drawn = if gif {
+                    hand_drawing::animation(d, &[rec])?
+                } else {
+                    hand_drawing::figure(d, &sys.name, &[rec])?
+                };
+                println!("drew {}", drawn.note().replace('`', ""));
+            }
             Ok(())
         })(),
         Cmd::Run {

@@ -227,6 +227,13 @@ pub fn write(
             if f.ends_with(".png") {
                 let _ = writeln!(s, "![{}]({f})\n", f.trim_end_matches(".png"));
             }
+            if f.ends_with(".gif") {
+                let _ = writeln!(
+                    s,
+                    "![{0}, animated]({f})\n\n[`{f}`]({f}): the animation (10 frames per simulated second)\n",
+                    f.trim_end_matches(".gif")
+                );
+            }
         }
         let csvs: Vec<&String> = o.files.iter().filter(|f| f.ends_with(".csv")).collect();
         if !csvs.is_empty() {

@@ -43,7 +43,7 @@ pub fn file_label(s: &str) -> String {
 }
 
 /// The label of a run from the controller kinds that actually ran.
-fn ran_kind(r: &Results) -> Option<String> {
+pub fn ran_kind(r: &Results) -> Option<String> {
     let kinds: Vec<f64> = r
         .names
         .iter()
@@ -95,7 +95,7 @@ fn spec_of(exp: &Experiment, extra_start: &[StartValue]) -> RunSpec {
 
 /// What every run records: the controllers' kind (for the label of what ran), every
 /// output of every component, then what the experiment names.
-fn record_list(sys: &System, named: &[String]) -> Result<Vec<String>, String> {
+pub fn record_list(sys: &System, named: &[String]) -> Result<Vec<String>, String> {
     let mut record: Vec<String> = sys
         .components_of(crate::systems::CONTROLLER)?
         .iter()
@@ -396,7 +396,10 @@ fn run_with(
             }
         } else {
             for (i, (label, _, _)) in exp.runs.iter().enumerate() {
-                let spec = spec_of(&exp, &run_start(&sys, &exp, i)?);
+                let mut spec = spec_of(&exp, &run_start(&sys, &exp, i)?);
+                if exp.draw_figure || exp.draw_animation {
+                    spec.record.extend(crate::hand_drawing::record());
+                }
                 runs.push(run_one(&sys, &exp, label, spec, &work.0)?);
                 bar.inc(1);
             }
@@ -416,6 +419,34 @@ fn run_with(
             let (text, pngs) = crate::hand::section(out, &exp, &runs, plots)?;
             extra.push_str(&text);
             files.extend(pngs);
+        }
+        if plots {
+            let recs = || {
+                runs.iter()
+                    .map(|r| crate::hand_drawing::Recording::of(&r.label, &r.results))
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(|e| format!("{}: the hand drawing: {e}", exp.path.display()))
+            };
+            let mut notes = Vec::new();
+            if exp.draw_figure && !exp.hand {
+                let file = format!("{}_hand.png", exp.id);
+                let d = crate::hand_drawing::figure(&out.join(&file), &exp.title, &recs()?)?;
+                notes.push(d.note());
+                files.push(file);
+            }
+            if exp.draw_animation {
+                let file = format!("{}.gif", exp.id);
+                let d = crate::hand_drawing::animation(&out.join(&file), &recs()?)?;
+                notes.push(d.note());
+                files.push(file);
+            }
+            if !notes.is_empty() {
+                let _ = writeln!(
+                    extra,
+                    "\nDrawings of the hand (docs/model-reference.md §5.1): {}.",
+                    notes.join("; ")
+                );
+            }
         }
         outcomes.push(Outcome {
             exp,

@@ -1,13 +1,15 @@
 //! Test-only code, kept out of the FMU libraries: the model crates use it as a
 //! dev-dependency. Call-sequence fuzzing of the exported C functions against an oracle of
-//! the FMI 2.0 state machine, a counting allocator, checks of a variable table, and the
-//! exported functions of a model crate as function pointers.
+//! the FMI 2.0 state machine, a counting allocator, checks of a variable table, the
+//! rollback of a failed step, and the exported functions of a model crate as function
+//! pointers.
 
 #![allow(clippy::missing_safety_doc)]
 
 pub mod alloc_count;
 pub mod api;
 pub mod fuzz;
+pub mod rollback;
 pub mod table;
 
 pub use api::Api;

@@ -1,8 +1,8 @@
 //! A failed fmi2DoStep keeps the state from before the step: the plant keeps only its
-//! hidden state (`step_or_keep`), so check that nothing else changes, against the
-//! whole-model copy.
+//! hidden state (`step_or_keep`), so check that nothing else changes.
 
 use fmi2::model::{Events, Model};
+use fmi2_testkit::rollback::{assert_failed_step_keeps_the_model, assert_good_step_is_do_step};
 use fmu_plant::SmaFingerPlant;
 
 fn running() -> SmaFingerPlant {
@@ -23,28 +23,11 @@ fn a_failed_step_leaves_the_model_as_it_was() {
     for (what, tau) in [("overflow", 1e308), ("NaN", f64::NAN)] {
         let mut m = running();
         m.tau_ext = tau;
-        let before = m;
-        let mut ev = Events::default();
-        let r = m.step_or_keep(2.0, 0.005, &mut ev);
-        assert!(r.is_err(), "{what}: the step should fail, got {r:?}");
-        // bit for bit (PartialEq would take NaN != NaN)
-        assert_eq!(format!("{m:?}"), format!("{before:?}"), "{what}");
-        let mut moved = before;
-        assert!(moved.do_step(2.0, 0.005, &mut ev).is_err());
-        assert_ne!(
-            format!("{moved:?}"),
-            format!("{before:?}"),
-            "{what}: nothing to keep"
-        );
+        assert_failed_step_keeps_the_model(m, 2.0, 0.005, what);
     }
 }
 
 #[test]
 fn a_good_step_is_the_same_through_either_path() {
-    let mut a = running();
-    let mut b = a;
-    let mut ev = Events::default();
-    a.step_or_keep(2.0, 0.01, &mut ev).unwrap();
-    b.do_step(2.0, 0.01, &mut ev).unwrap();
-    assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    assert_good_step_is_do_step(running(), 2.0, 0.01);
 }

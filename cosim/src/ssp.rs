@@ -89,6 +89,15 @@ pub struct System {
     )]
     pub connections: Option<Connections>,
     #[serde(
+        rename(
+            serialize = "ssd:SignalDictionaries",
+            deserialize = "SignalDictionaries"
+        ),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub signal_dictionaries: Option<SignalDictionaries>,
+    #[serde(
         rename(serialize = "ssd:Annotations", deserialize = "Annotations"),
         default,
         skip_serializing_if = "Option::is_none"
@@ -110,6 +119,15 @@ pub struct Elements {
         skip_serializing
     )]
     pub systems: Vec<NestedName>,
+    #[serde(
+        rename(
+            serialize = "ssd:SignalDictionaryReference",
+            deserialize = "SignalDictionaryReference"
+        ),
+        default,
+        skip_serializing_if = "Vec::is_empty"
+    )]
+    pub dictionary_refs: Vec<DictionaryRef>,
 }
 
 #[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
@@ -191,6 +209,91 @@ pub struct Connector {
         skip_serializing_if = "Option::is_none"
     )]
     pub string: Option<Empty>,
+}
+
+/// `<ssd:SignalDictionaries>`: named sets of signals that components write and read
+/// through `SignalDictionaryReference` elements.
+#[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
+pub struct SignalDictionaries {
+    #[serde(
+        rename(serialize = "ssd:SignalDictionary", deserialize = "SignalDictionary"),
+        default
+    )]
+    pub dictionaries: Vec<SignalDictionaryDef>,
+}
+
+/// One dictionary: an .ssb file (`source`) or inline.
+#[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
+pub struct SignalDictionaryDef {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "@source", default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
+    #[serde(
+        rename(serialize = "ssb:SignalDictionary", deserialize = "SignalDictionary"),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub inline: Option<SignalDictionary>,
+}
+
+/// An SSB signal dictionary.
+#[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
+pub struct SignalDictionary {
+    #[serde(rename = "@version", default)]
+    pub version: String,
+    #[serde(
+        rename(serialize = "ssb:DictionaryEntry", deserialize = "DictionaryEntry"),
+        default
+    )]
+    pub entries: Vec<DictionaryEntry>,
+}
+
+/// A signal of a dictionary: its name and type (a Real with an optional unit).
+#[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
+pub struct DictionaryEntry {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(
+        rename(serialize = "ssc:Real", deserialize = "Real"),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub real: Option<RealType>,
+    #[serde(
+        rename(serialize = "ssc:Integer", deserialize = "Integer"),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub integer: Option<Empty>,
+    #[serde(
+        rename(serialize = "ssc:Boolean", deserialize = "Boolean"),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub boolean: Option<Empty>,
+}
+
+impl SignalDictionary {
+    pub fn parse(xml: &str, what: &str) -> Result<SignalDictionary, String> {
+        crate::ssp_check::check(xml, what, crate::ssp_check::Kind::Ssb)?;
+        quick_xml::de::from_str(xml).map_err(|e| format!("{what}: {e}"))
+    }
+}
+
+/// `<ssd:SignalDictionaryReference name="..." dictionary="...">` among the elements.
+#[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
+pub struct DictionaryRef {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "@dictionary")]
+    pub dictionary: String,
+    #[serde(
+        rename(serialize = "ssd:Connectors", deserialize = "Connectors"),
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub connectors: Option<Connectors>,
 }
 
 /// `<ssc:Real unit="...">` of a connector: the unit the connector's value is in.

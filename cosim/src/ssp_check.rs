@@ -33,7 +33,17 @@ const SSD: &[Rule] = &[
         &["Elements"],
         &["name", "type", "source", "implementation"],
     ),
-    ("Connectors", &["System", "Component"], &[]),
+    (
+        "Connectors",
+        &["System", "Component", "SignalDictionaryReference"],
+        &[],
+    ),
+    ("SignalDictionaries", &["System"], &[]),
+    (
+        "SignalDictionaryReference",
+        &["Elements"],
+        &["name", "dictionary"],
+    ),
     ("Connector", &["Connectors"], &["name", "kind"]),
     ("Real", &["Connector"], &["unit"]),
     ("Integer", &["Connector"], &[]),
@@ -99,6 +109,21 @@ const SSV: &[Rule] = &[
     ("Boolean", &["Parameter"], &["value"]),
     ("String", &["Parameter"], &["value"]),
     ("Annotations", &["ParameterSet"], &[]),
+    ("Annotation", &["Annotations"], &["type"]),
+];
+
+/// Signal dictionaries: inside `<ssd:SignalDictionaries>` and in .ssb files.
+const SSB: &[Rule] = &[
+    (
+        "SignalDictionary",
+        &["", "SignalDictionaries", "SignalDictionary"],
+        &["name", "source", "type", "version"],
+    ),
+    ("DictionaryEntry", &["SignalDictionary"], &["name"]),
+    ("Real", &["DictionaryEntry"], &["unit"]),
+    ("Integer", &["DictionaryEntry"], &[]),
+    ("Boolean", &["DictionaryEntry"], &[]),
+    ("Annotations", &["SignalDictionary", "DictionaryEntry"], &[]),
     ("Annotation", &["Annotations"], &["type"]),
 ];
 
@@ -171,9 +196,6 @@ fn why(elem: &str) -> &'static str {
             "unit definitions in system files are not supported; values with a `unit` this master \
              knows (deg, degC, mm, g, ms, MPa, ...) are converted into the FMU's unit"
         }
-        "SignalDictionaries" | "SignalDictionary" | "SignalDictionaryReference" => {
-            "signal dictionaries are not supported"
-        }
         "Enumerations" | "Enumeration" | "Binary" => {
             "enumeration and binary values are not supported"
         }
@@ -197,6 +219,7 @@ pub enum Kind {
     Ssd,
     Ssv,
     Ssm,
+    Ssb,
 }
 
 /// `check` for an .ssm file.
@@ -254,9 +277,11 @@ pub fn check(xml: &str, file: &str, kind: Kind) -> Result<(), String> {
                         // inline parameter sets and mappings are SSV and SSM inside the SSD
                         Kind::Ssd if stack.iter().any(|e| e == "ParameterValues") => SSV,
                         Kind::Ssd if stack.iter().any(|e| e == "ParameterMapping") => SSM,
+                        Kind::Ssd if stack.iter().any(|e| e == "SignalDictionaries") => SSB,
                         Kind::Ssd => SSD,
                         Kind::Ssv => SSV,
                         Kind::Ssm => SSM,
+                        Kind::Ssb => SSB,
                     }
                 };
                 let Some((_, parents, attrs)) = table
@@ -401,8 +426,8 @@ mod tests {
                 "attribute supressUnitConversion=\"true\" of <ssd:Connection> is refused",
             ),
             (
-                r#"<ssd:Elements><ssd:SignalDictionaryReference name="d" dictionary="x"/></ssd:Elements>"#,
-                "<ssd:SignalDictionaryReference> inside <Elements> is refused: signal dictionaries",
+                r#"<ssd:Elements><ssd:SignalDictionaryReference name="d" dictionary="x" kind="bus"/></ssd:Elements>"#,
+                "attribute kind=\"bus\" of <ssd:SignalDictionaryReference> is refused",
             ),
             (
                 r#"<ssd:Elements><ssd:Component name="a" source="a.fmu" implementation="ModelExchange"/></ssd:Elements>"#,

@@ -6,8 +6,10 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::ssp::{
-    Literal, MapEntries, MappingEntry, ParameterBinding, ParameterMapping, ParameterSet, Ssd,
+    Literal, MapEntries, MappingEntry, ParameterBinding, ParameterMapping, ParameterSet,
+    SignalDictionary, Ssd,
 };
+use std::collections::{BTreeMap, HashMap};
 
 /// One component: an FMU instance of the system.
 #[derive(Clone, Debug, PartialEq)]
@@ -410,7 +412,66 @@ impl System {
                 &mut bindings,
             )?;
         }
+        // Signal dictionaries: the entries each one has, and which element refers to which.
+        let mut dictionaries: HashMap<String, Vec<String>> = HashMap::new();
+        for d in s.signal_dictionaries.iter().flat_map(|d| &d.dictionaries) {
+            let dict = match (&d.source, &d.inline) {
+                (None, Some(inline)) => inline.clone(),
+                (Some(src), None) => {
+                    let path = root.join(src.trim_start_matches("./"));
+                    let text = std::fs::read_to_string(&path).map_err(|e| {
+                        format!(
+                            "ssd:SignalDictionary \"{}\": its source \"{src}\" cannot be read ({e})",
+                            d.name
+                        )
+                    })?;
+                    SignalDictionary::parse(&text, src)?
+                }
+                _ => {
+                    return Err(format!(
+                        "ssd:SignalDictionary \"{}\" needs either a source or an inline ssb:SignalDictionary",
+                        d.name
+                    ))
+                }
+            };
+            let names = dict.entries.iter().map(|e| e.name.clone()).collect();
+            if dictionaries.insert(d.name.clone(), names).is_some() {
+                return Err(format!(
+                    "ssd:SignalDictionary \"{}\" is defined twice",
+                    d.name
+                ));
+            }
+        }
+        let mut refs: HashMap<&str, &str> = HashMap::new();
+        for r in &elements.dictionary_refs {
+            if components.iter().any(|x| x.name == r.name) || refs.contains_key(r.name.as_str()) {
+                return Err(format!(
+                    "ssd:SignalDictionaryReference \"{}\": the name is taken by another element",
+                    r.name
+                ));
+            }
+            let Some(entries) = dictionaries.get(&r.dictionary) else {
+                return Err(format!(
+                    "ssd:SignalDictionaryReference \"{}\": the system has no signal dictionary \"{}\"",
+                    r.name, r.dictionary
+                ));
+            };
+            for k in r.connectors.iter().flat_map(|c| &c.connectors) {
+                if !entries.contains(&k.name) {
+                    return Err(format!(
+                        "ssd:SignalDictionaryReference \"{}\": ssd:Connector \"{}\" is not an entry of the \
+                         dictionary \"{}\"",
+                        r.name, k.name, r.dictionary
+                    ));
+                }
+            }
+            refs.insert(&r.name, &r.dictionary);
+        }
         let mut connections = Vec::new();
+        // a dictionary's signal: who writes it (one output) and who reads it
+        type Leg = ((String, String), Option<(f64, f64)>, bool, String);
+        let mut writers: BTreeMap<(String, String), Vec<Leg>> = BTreeMap::new();
+        let mut readers: BTreeMap<(String, String), Vec<Leg>> = BTreeMap::new();
         for c in s.connections.iter().flat_map(|c| &c.connections) {
             let what = format!(
                 "ssd:Connection {}.{} -> {}.{}",
@@ -424,8 +485,21 @@ impl System {
                     "{what}: connections to the system's own connectors are not supported; connect components directly"
                 ));
             };
-            for e in [a, b] {
-                if !components.iter().any(|x| &x.name == e) {
+            // an end at a dictionary reference is a signal of its dictionary
+            let signal = |e: &str, k: &str| -> Result<Option<(String, String)>, String> {
+                let Some(d) = refs.get(e) else {
+                    return Ok(None);
+                };
+                if !dictionaries[*d].iter().any(|x| x == k) {
+                    return Err(format!(
+                        "{what}: \"{k}\" is not an entry of the signal dictionary \"{d}\""
+                    ));
+                }
+                Ok(Some((d.to_string(), k.to_string())))
+            };
+            let (sa, sb) = (signal(a, &c.start_connector)?, signal(b, &c.end_connector)?);
+            for (e, sig) in [(a, &sa), (b, &sb)] {
+                if sig.is_none() && !components.iter().any(|x| &x.name == e) {
                     return Err(format!("{what}: there is no component \"{e}\""));
                 }
             }
@@ -437,12 +511,63 @@ impl System {
                     ));
                 }
             }
-            connections.push(ConnectionDef {
-                from: (a.clone(), c.start_connector.clone()),
-                to: (b.clone(), c.end_connector.clone()),
-                linear: c.linear.map(|l| (l.factor, l.offset)),
-                suppress_unit_conversion: c.suppress_unit_conversion == Some(true),
-            });
+            let linear = c.linear.map(|l| (l.factor, l.offset));
+            let suppress = c.suppress_unit_conversion == Some(true);
+            match (sa, sb) {
+                (None, None) => connections.push(ConnectionDef {
+                    from: (a.clone(), c.start_connector.clone()),
+                    to: (b.clone(), c.end_connector.clone()),
+                    linear,
+                    suppress_unit_conversion: suppress,
+                }),
+                (None, Some(sig)) => writers.entry(sig).or_default().push((
+                    (a.clone(), c.start_connector.clone()),
+                    linear,
+                    suppress,
+                    what,
+                )),
+                (Some(sig), None) => readers.entry(sig).or_default().push((
+                    (b.clone(), c.end_connector.clone()),
+                    linear,
+                    suppress,
+                    what,
+                )),
+                (Some(_), Some(_)) => {
+                    return Err(format!(
+                    "{what}: a connection between two signal dictionary references carries nothing"
+                ))
+                }
+            }
+        }
+        // each reader of a signal gets a connection from its one writer
+        for ((d, k), rs) in &readers {
+            let ws = writers
+                .get(&(d.clone(), k.clone()))
+                .map_or(&[][..], |w| &w[..]);
+            let [(from, wl, ws_, wwhat)] = ws else {
+                let list: Vec<&str> = ws.iter().map(|w| w.3.as_str()).collect();
+                return Err(format!(
+                    "signal \"{k}\" of the dictionary \"{d}\" is read ({}) but has {} writers{}: a \
+                     signal needs exactly one output connected into it",
+                    rs[0].3,
+                    ws.len(),
+                    if list.is_empty() { String::new() } else { format!(" ({})", list.join("; ")) }
+                ));
+            };
+            for (to, rl, rs_, rwhat) in rs {
+                if wl.is_some() && rl.is_some() {
+                    return Err(format!(
+                        "{wwhat} and {rwhat}: both legs of signal \"{k}\" carry a LinearTransformation; \
+                         put one transformation on one leg"
+                    ));
+                }
+                connections.push(ConnectionDef {
+                    from: from.clone(),
+                    to: to.clone(),
+                    linear: wl.or(*rl),
+                    suppress_unit_conversion: *ws_ || *rs_,
+                });
+            }
         }
         for b in &bindings {
             if !components.iter().any(|x| x.name == b.component) {

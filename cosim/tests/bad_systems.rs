@@ -231,7 +231,7 @@ fn what_this_master_would_ignore_is_refused_with_its_name() {
     );
     assert!(
         e.contains(
-            "<ssd:SignalDictionaryReference> inside <Elements> is refused: signal dictionaries"
+            "ssd:SignalDictionaryReference \"d\": the system has no signal dictionary \"signals\""
         ),
         "{e}"
     );
@@ -514,6 +514,90 @@ fn a_parameter_mapping_renames_and_transforms() {
     .unwrap_err();
     assert!(
         e.contains("the transformation does not apply to the value 295"),
+        "{e}"
+    );
+}
+
+/// Signal dictionaries: the loop wired through a dictionary (one output writes a signal,
+/// the inputs connected out of it read it), from two references, gives the bits of the
+/// directly wired loop; a signal read but not written, written twice, or not in the
+/// dictionary is refused.
+#[test]
+fn a_signal_dictionary_carries_the_loop() {
+    const DICT: &str = r#"</ssd:Connections><ssd:SignalDictionaries><ssd:SignalDictionary name="bus"><ssb:SignalDictionary xmlns:ssb="http://ssp-standard.org/SSP1/SystemStructureSignalDictionary" version="1.0"><ssb:DictionaryEntry name="angle"><ssc:Real unit="rad"/></ssb:DictionaryEntry><ssb:DictionaryEntry name="cmd"><ssc:Real unit="A"/></ssb:DictionaryEntry></ssb:SignalDictionary></ssd:SignalDictionary></ssd:SignalDictionaries>"#;
+    let refs = r#"<ssd:SignalDictionaryReference name="sensors" dictionary="bus"/><ssd:SignalDictionaryReference name="drives" dictionary="bus"/>"#;
+    let run = |connections: &str| {
+        let dir = system("ssb", &format!("{PLANT}{CTRL}{refs}"), connections);
+        let ssd = dir.join("SystemStructure.ssd");
+        let text = std::fs::read_to_string(&ssd)
+            .unwrap()
+            .replacen("</ssd:Connections>", DICT, 1);
+        std::fs::write(&ssd, text).unwrap();
+        let spec = RunSpec {
+            stop_time: Some(6.0),
+            record: vec!["plant.theta".into(), "controller.current".into()],
+            start_values: vec![cosim::StartValue::new(
+                "controller.theta_ref",
+                cosim::Literal::Real(0.35),
+                None,
+            )],
+            ..Default::default()
+        };
+        let r = System::load(&dir).and_then(|s| simulate(&s, &spec));
+        let _ = std::fs::remove_dir_all(&dir);
+        (r, spec)
+    };
+    let conn = |a: &str, b: &str, c: &str, d: &str| {
+        format!(
+            r#"<ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" endConnector="{d}"/>"#
+        )
+    };
+    let bus = [
+        conn("plant", "theta", "sensors", "angle"),
+        conn("sensors", "angle", "controller", "theta_meas"),
+        conn("controller", "current", "drives", "cmd"),
+        conn("drives", "cmd", "plant", "current"),
+    ]
+    .concat();
+    let (r, spec) = run(&bus);
+    let r = r.unwrap();
+    let dir = system("direct", &format!("{PLANT}{CTRL}"), LOOP);
+    let direct = simulate(&System::load(&dir).unwrap(), &spec).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    for col in ["plant.theta", "controller.current"] {
+        let (a, b) = (r.col(col).unwrap(), direct.col(col).unwrap());
+        assert!(
+            a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()),
+            "{col}"
+        );
+    }
+    assert!(r.col("plant.theta").unwrap().iter().any(|&x| x > 0.01));
+    // read, never written
+    let e = run(&[
+        conn("sensors", "angle", "controller", "theta_meas"),
+        conn("controller", "current", "plant", "current"),
+    ]
+    .concat())
+    .0
+    .unwrap_err();
+    assert!(
+        e.contains("signal \"angle\" of the dictionary \"bus\" is read") && e.contains("0 writers"),
+        "{e}"
+    );
+    // two writers
+    let e = run(&format!(
+        "{bus}{}",
+        conn("plant", "omega", "drives", "angle")
+    ))
+    .0
+    .unwrap_err();
+    assert!(e.contains("has 2 writers"), "{e}");
+    // not an entry
+    let e = run(&bus.replacen("endConnector=\"angle\"", "endConnector=\"angel\"", 1))
+        .0
+        .unwrap_err();
+    assert!(
+        e.contains("\"angel\" is not an entry of the signal dictionary \"bus\""),
         "{e}"
     );
 }

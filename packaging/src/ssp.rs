@@ -155,6 +155,7 @@ pub fn files(
             elements: Some(Elements {
                 components: elements,
                 systems: vec![],
+                dictionary_refs: vec![],
             }),
             connections: Some(Connections {
                 connections: sys
@@ -170,6 +171,7 @@ pub fn files(
                     })
                     .collect(),
             }),
+            signal_dictionaries: None,
             annotations: None,
         },
         default_experiment: Some(DefaultExperiment {

@@ -116,6 +116,29 @@ fn vars_of(fmu: &Fmu) -> HashMap<String, VarInfo> {
         .collect()
 }
 
+/// A value given in `unit` (None: the variable's own) converted into the unit of `v`;
+/// a unit on a non-Real variable is refused. `what` begins the messages.
+fn in_unit(
+    value: &Literal,
+    unit: Option<&str>,
+    v: &VarInfo,
+    what: &str,
+) -> Result<Literal, String> {
+    let (u, x) = match (unit, value) {
+        (None, l) => return Ok(l.clone()),
+        (Some(u), Literal::Real(x)) if v.ty == Ty::Real => (u, *x),
+        (Some(u), Literal::Integer(i)) if v.ty == Ty::Real => (u, *i as f64),
+        (Some(u), _) => {
+            return Err(format!(
+                "{what}: a unit (\"{u}\") is given, but the variable is {}",
+                v.ty.name()
+            ))
+        }
+    };
+    let conv = to_si(u, v.unit.as_deref()).map_err(|e| format!("{what}: {e}"))?;
+    Ok(Literal::Real(conv(x)))
+}
+
 /// The linear map (factor, offset) from a value in unit `a` of one FMU to unit `b` of
 /// another, from their UnitDefinitions (SI value = factor·v + offset): None when the
 /// names are equal or either variable has no unit; an error when a unit is not defined
@@ -815,26 +838,8 @@ impl<'s> Simulation<'s> {
                     b.origin, comps[ci].slave.fmu.md.model_name, b.variable
                 ));
             };
-            let value = match (&b.unit, &b.value) {
-                (None, l) => l.clone(),
-                (Some(u), Literal::Real(x)) if v.ty == Ty::Real => {
-                    Literal::Real(to_si(u, v.unit.as_deref()).map_err(|e| {
-                        format!(
-                            "{}: parameter \"{}.{}\": {e}",
-                            b.origin, b.component, b.variable
-                        )
-                    })?(*x))
-                }
-                (Some(u), _) => {
-                    return Err(format!(
-                        "{}: parameter \"{}.{}\" has the unit \"{u}\", but the variable is {}",
-                        b.origin,
-                        b.component,
-                        b.variable,
-                        v.ty.name()
-                    ))
-                }
-            };
+            let what = format!("{}: parameter \"{}.{}\"", b.origin, b.component, b.variable);
+            let value = in_unit(&b.value, b.unit.as_deref(), &v, &what)?;
             set_literal(&mut comps[ci].slave, &b.variable, &v, &value, &b.origin)?;
         }
         for sv in &spec.start_values {
@@ -847,27 +852,12 @@ impl<'s> Simulation<'s> {
                          which would overwrite the value before the first step"
                     ));
                 }
-                let lit = match (&sv.unit, &sv.value) {
-                    (None, l) => l.clone(),
-                    (Some(u), Literal::Real(x)) if v.ty == Ty::Real => {
-                        Literal::Real(to_si(u, v.unit.as_deref())
-                            .map_err(|e| format!("start value {full}: {e}"))?(
-                            *x
-                        ))
-                    }
-                    (Some(u), Literal::Integer(i)) if v.ty == Ty::Real => {
-                        Literal::Real(to_si(u, v.unit.as_deref())
-                            .map_err(|e| format!("start value {full}: {e}"))?(
-                            *i as f64
-                        ))
-                    }
-                    (Some(u), _) => {
-                        return Err(format!(
-                            "start value {full}: a unit (\"{u}\") is given, but the variable is {}",
-                            v.ty.name()
-                        ))
-                    }
-                };
+                let lit = in_unit(
+                    &sv.value,
+                    sv.unit.as_deref(),
+                    &v,
+                    &format!("start value {full}"),
+                )?;
                 set_literal(&mut comps[ci].slave, &var, &v, &lit, "start value")?;
             }
         }

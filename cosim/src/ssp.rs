@@ -249,29 +249,12 @@ pub struct SignalDictionary {
     pub entries: Vec<DictionaryEntry>,
 }
 
-/// A signal of a dictionary: its name and type (a Real with an optional unit).
+/// A signal of a dictionary, by name: its type element (checked by `ssp_check`) is not a
+/// step of its own, the value passes from the writer's unit to the reader's.
 #[derive(Serialize, Deserialize, Debug, Clone, Default, PartialEq)]
 pub struct DictionaryEntry {
     #[serde(rename = "@name")]
     pub name: String,
-    #[serde(
-        rename(serialize = "ssc:Real", deserialize = "Real"),
-        default,
-        skip_serializing_if = "Option::is_none"
-    )]
-    pub real: Option<RealType>,
-    #[serde(
-        rename(serialize = "ssc:Integer", deserialize = "Integer"),
-        default,
-        skip_serializing_if = "Option::is_none"
-    )]
-    pub integer: Option<Empty>,
-    #[serde(
-        rename(serialize = "ssc:Boolean", deserialize = "Boolean"),
-        default,
-        skip_serializing_if = "Option::is_none"
-    )]
-    pub boolean: Option<Empty>,
 }
 
 impl SignalDictionary {

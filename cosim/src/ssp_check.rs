@@ -284,7 +284,7 @@ pub fn check(xml: &str, file: &str, kind: Kind) -> Result<(), String> {
                         Kind::Ssb => SSB,
                     }
                 };
-                let Some((_, parents, attrs)) = table
+                let Some((_, _, attrs)) = table
                     .iter()
                     .find(|(e, ps, _)| *e == name && ps.contains(&parent.as_str()))
                 else {
@@ -299,7 +299,6 @@ pub fn check(xml: &str, file: &str, kind: Kind) -> Result<(), String> {
                         why(&name)
                     )));
                 };
-                let _ = parents;
                 let mut kind = None;
                 for a in s.attributes().with_checks(false) {
                     let a = a.map_err(|e| at(format!("<{name}>: a malformed attribute: {e}")))?;

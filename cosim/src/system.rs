@@ -91,6 +91,12 @@ impl Drop for TempDir {
     }
 }
 
+/// The text of a file a system names (`source="resources/p.ssv"`), relative to its folder.
+fn read_source(root: &Path, src: &str, what: &str) -> Result<String, String> {
+    std::fs::read_to_string(root.join(src.trim_start_matches("./")))
+        .map_err(|e| format!("{what}: source \"{src}\" cannot be read ({e})"))
+}
+
 fn bindings_of(
     pb: &ParameterBinding,
     root: &Path,
@@ -101,10 +107,7 @@ fn bindings_of(
     let (set, origin) = match (&pb.source, &pb.values) {
         (_, Some(v)) => (v.set.clone(), format!("{where_}: inline parameter values")),
         (Some(src), None) => {
-            let path = root.join(src.trim_start_matches("./"));
-            let text = std::fs::read_to_string(&path).map_err(|e| {
-                format!("{where_}: parameter binding source \"{src}\" cannot be read ({e})")
-            })?;
+            let text = read_source(root, src, &format!("{where_}: parameter binding"))?;
             (ParameterSet::parse(&text, src)?, src.clone())
         }
         (None, None) => {
@@ -118,10 +121,7 @@ fn bindings_of(
         Some(m) => Some(match (&m.source, &m.inline) {
             (None, Some(inline)) => inline.clone(),
             (Some(src), None) => {
-                let path = root.join(src.trim_start_matches("./"));
-                let text = std::fs::read_to_string(&path).map_err(|e| {
-                    format!("{where_}: parameter mapping source \"{src}\" cannot be read ({e})")
-                })?;
+                let text = read_source(root, src, &format!("{where_}: parameter mapping"))?;
                 ParameterMapping::parse(&text, src)?
             }
             (Some(src), Some(_)) => {
@@ -418,14 +418,8 @@ impl System {
             let dict = match (&d.source, &d.inline) {
                 (None, Some(inline)) => inline.clone(),
                 (Some(src), None) => {
-                    let path = root.join(src.trim_start_matches("./"));
-                    let text = std::fs::read_to_string(&path).map_err(|e| {
-                        format!(
-                            "ssd:SignalDictionary \"{}\": its source \"{src}\" cannot be read ({e})",
-                            d.name
-                        )
-                    })?;
-                    SignalDictionary::parse(&text, src)?
+                    let what = format!("ssd:SignalDictionary \"{}\"", d.name);
+                    SignalDictionary::parse(&read_source(root, src, &what)?, src)?
                 }
                 _ => {
                     return Err(format!(

@@ -34,7 +34,7 @@ from ctypes import byref, c_double, c_int, c_void_p
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import (
     FMU2Model,
     fmi2CallbackAllocateMemoryTYPE,
@@ -419,6 +419,84 @@ def test_at_rest_there_is_no_event(variant):
     assert bool(res["taut"][0])
     assert np.all(res["theta"] == res["theta"][0]) or np.max(np.abs(res["theta"])) < 1e-12
     assert event_messages(log) == [], event_messages(log)[:5]
+
+
+# 4b. a direct heating <-> cooling change, where the bands overlap
+# CA (10.3 MPa/K) > CM and As 56.85 degC < Ms: the bands overlap, and at xi_A = 0 the cooling rate is
+# xi_M = T_dot (1 - CA/CM) < 0 while the wire heats, so a direct change happens wherever the wire is
+# stretched fast enough: 0.16 A throughout, a 0.2 kg load from t = 2 s (the finger swings down).
+# Measured (ME): heating -> cooling 0.94 ms after the load step (outside the cooling band), cooling ->
+# heating at 3.0231 s inside both bands (R_dot jumps from +2.5e-3/s to about 0). CS against ME, max
+# |dtheta| over 0.1 s samples: n_sub 5 2.2e-3 deg, 50 8.3e-6, 200 7.9e-7 (with the entered branch's
+# memory anchored one importer step back, as before the rule of §11.1, n_sub 50 and 200 both stood
+# 2.0e-3 deg away: ME converged to another solution).
+DIRECT = {"CM": 8.0e6, "As": 330.0}
+DIRECT_I, DIRECT_LOAD, DIRECT_AT, DIRECT_STOP = 0.16, 0.2, 2.0, 4.0
+
+
+def drive_direct():
+    inp = held_table([0.0, DIRECT_AT], [0.0, DIRECT_LOAD], stop=DIRECT_STOP, name="load_mass")
+    inp["current"] = DIRECT_I
+    return inp
+
+
+def simulate_fmu_cs(inp, start_values, n_sub, output):
+    return simulate_fmu(str(PLANT), fmi_type="CoSimulation", stop_time=float(inp["time"][-1]), output_interval=TS,
+                        input=inp, start_values={**start_values, "n_sub": n_sub}, output=output)
+
+
+def phase_arguments(row, sv):
+    """(xA, xM) of §1.5 at a result row, with the plant's parameters and the start values sv."""
+    p = {v.name: float(v.start) for v in Fmu.get(PLANT).md.modelVariables
+         if v.name in ("As", "Af", "Ms", "Mf", "CA", "CM")}
+    p.update(sv)
+    t, s = float(row["T_wire"]), float(row["sigma"])
+    xa = math.pi / (p["Af"] - p["As"]) * (t - p["As"] - s / p["CA"])
+    xm = math.pi / (p["Ms"] - p["Mf"]) * (t - p["Mf"] - s / p["CM"])
+    return xa, xm
+
+
+@pytest.mark.slow  # 4 s of ME and 3 x 4 s of CS
+def test_a_direct_branch_change_is_located_where_the_bands_overlap():
+    need_me(PLANT)
+    inp = drive_direct()
+    out = PLANT_OUT + ["branch"]
+    res, log = me_simulate(PLANT, DIRECT_STOP, inp, start_values=DIRECT, output=out)
+    events = state_events(res, input_step_times(inp))
+    t, b = res["time"], res["branch"]
+    idx = np.flatnonzero(np.diff(b) != 0) + 1
+    switches = [(float(t[i]), int(b[i - 1]), int(b[i])) for i in idx]
+    print(f"direct branch changes (ME): {switches}; state events {events}")
+    # two direct changes, each one a located state event and nothing else an event
+    assert [(a, c) for _, a, c in switches] == [(1, -1), (-1, 1)], switches
+    assert len(events) == 2, events
+    assert [s[0] for s in switches] == pytest.approx(events, abs=0)
+    assert DIRECT_AT < events[0] < DIRECT_AT + 0.01 and 2.5 < events[1] < 3.5, events
+    check_events_logged_once(log, events, "direct branch change")
+    # the second lies inside both bands: R_dot jumps there (cooling rate on the left, the heating
+    # rate, starting from 0, on the right), which is what makes the event necessary
+    i = np.flatnonzero(t == events[1])
+    xa, xm = phase_arguments(res[i[-1]], DIRECT)
+    assert 0.0 < xa < math.pi and 0.0 < xm < math.pi, (xa, xm)
+    left = (res["R_m"][i[0]] - res["R_m"][i[0] - 1]) / (t[i[0]] - t[i[0] - 1])
+    right = (res["R_m"][i[-1] + 2] - res["R_m"][i[-1] + 1]) / (t[i[-1] + 2] - t[i[-1] + 1])
+    print(f"at t = {events[1]:.6f} s: xA {xa:.3f}, xM {xm:.3f}, dR/dt left {left:.2e}/s, right {right:.2e}/s")
+    assert left > 1e-3 and abs(right) < left / 10, (left, right)
+    # the CS plant, whose substeps do not locate the change, converges towards the ME result
+    samples = np.round(np.arange(0.1, DIRECT_STOP + 1e-9, 0.1), 10)
+    err = {}
+    for n in (5, 50, 200):
+        cs = simulate_fmu_cs(inp, DIRECT, n, out)
+        err[n] = (max_dtheta(cs, res, samples),
+                  max(abs(float(row_at(cs, s)["R_m"]) - float(row_at(res, s)["R_m"])) for s in samples))
+        ch = np.flatnonzero(np.diff(cs["branch"]) != 0) + 1
+        # the CS change falls in the communication step that holds the ME event
+        assert [int(cs["branch"][j]) for j in ch] == [-1, 1], n
+        for j, te in zip(ch, events):
+            assert cs["time"][j] - TS - 1e-9 <= te <= cs["time"][j] + 1e-9, (n, cs["time"][j], te)
+    print("CS against ME: " + ", ".join(f"n_sub {n}: dtheta {a:.1e} deg, dR {r:.1e}" for n, (a, r) in err.items()))
+    assert err[200][0] < err[50][0] < err[5][0], err
+    assert err[200][0] < 1e-5 and err[200][1] < 1e-7, err
 
 
 # 5. 100 slack/taut pairs

@@ -556,6 +556,19 @@ impl Wire {
         self.update_memories(ev, temp, r, mem);
         let code = ev.mode.code();
         if code != *f.mode {
+            // A direct heating <-> cooling change (located by the third indicator where the
+            // bands overlap): the branch entered passes through the state where it was
+            // entered (§3.8's continuity rule), not through the state of the update before,
+            // which lies a whole importer step back while R was still moving on the other
+            // branch. CS gets the same limit from its substeps. A change from FROZEN keeps
+            // the rule (its memory is one step old, as Ṙ starts from zero there).
+            if code * *f.mode == -1 {
+                match ev.mode {
+                    Mode::Heating => mem.r_ma = self.heating_memory(temp, ev.sigma, r),
+                    Mode::Cooling => mem.r_am = self.cooling_memory(temp, ev.sigma, r),
+                    Mode::Frozen => {}
+                }
+            }
             log(branch_text(ev.mode), r, false);
             *f.mode = code;
         }

@@ -212,7 +212,7 @@ def test_plant_model_exchange_interface():
     states = [u.variable.derivative.name for u in md.derivatives]
     assert states == ["T_wire", "theta", "omega", "R_m", "delta"]
     assert [u.variable.name for u in md.derivatives] == [f"der({s})" for s in states]
-    assert md.numberOfContinuousStates == 5 and md.numberOfEventIndicators == 3
+    assert md.numberOfContinuousStates == 5 and md.numberOfEventIndicators == 4
     nominal = {u.variable.derivative.name: float(u.variable.derivative.nominal or 1.0) for u in md.derivatives}
     assert nominal == {"T_wire": 300.0, "theta": 1.0, "omega": 10.0, "R_m": 1.0, "delta": 0.1}
     inputs = {v.name for v in md.modelVariables if v.causality == "input"}
@@ -499,6 +499,28 @@ def test_a_direct_branch_change_is_located_where_the_bands_overlap():
     assert err[200][0] < 1e-5 and err[200][1] < 1e-7, err
 
 
+# 4c. sigma_limit: over_stress changes at located events, like over_temperature
+def test_over_stress_changes_at_located_events():
+    need_me(PLANT)
+    limit = 400e6  # case 1 peaks near 520 MPa (§9)
+    inp, stop = drive_case1()
+    res, log = me_simulate(PLANT, stop, inp, start_values={"sigma_limit": limit}, output=PLANT_OUT + ["over_stress"])
+    events = state_events(res, input_step_times(inp))
+    sw = changes(res, "over_stress")
+    assert [v for _, v, _ in sw] == [True, False], sw
+    assert all(at_event for _, _, at_event in sw), sw
+    for t, _, _ in sw:
+        assert any(abs(t - e) <= 1e-12 for e in events), (t, events)
+        i = np.flatnonzero(res["time"] == t)
+        sig = float(res["sigma"][i[-1]])
+        assert abs(sig - limit) < 1e3, (t, sig)  # located to well within 1 kPa of the limit
+    warned = [m for st, _, m in log if "wire stress above sigma_limit" in m]
+    assert len(warned) == 1, warned
+    base = state_events(me_case("case1")[0], input_step_times(inp))
+    assert len(events) == len(base) + 2, (events, base)
+    print(f"over_stress from {sw[0][0]:.6f} s to {sw[1][0]:.6f} s; state events {len(base)} -> {len(events)}")
+
+
 # 5. 100 slack/taut pairs
 def cs_pulse_switches(n_sub=5):
     inp, stop = drive_pulses()
@@ -646,7 +668,7 @@ def me_actuator(rtol=1e-10):
         a.exitInitializationMode()
         event_iteration(a)
         a.enterContinuousTimeMode()
-        solver = CVodeSolver(nx=2, nz=3, get_x=a.getContinuousStates, set_x=a.setContinuousStates,
+        solver = CVodeSolver(nx=2, nz=Fmu.get(ACTUATOR).md.numberOfEventIndicators, get_x=a.getContinuousStates, set_x=a.setContinuousStates,
                              get_dx=a.getDerivatives, get_z=a.getEventIndicators,
                              get_nominals=a.getNominalsOfContinuousStates, set_time=set_time, input=_NoInput(),
                              startTime=0.0, maxStep=TS, relativeTolerance=rtol, maxNumSteps=100000)
@@ -1002,7 +1024,7 @@ def me_closed_loop(stop=EXP_B_END, kind=0, rtol=1e-10):
         for m in (p, c):
             m.enterContinuousTimeMode()
 
-        nx, nz = 5, 3
+        nx, nz = 5, Fmu.get(PLANT).md.numberOfEventIndicators
         solver = CVodeSolver(nx=nx, nz=nz, get_x=p.getContinuousStates, set_x=p.setContinuousStates,
                              get_dx=p.getDerivatives, get_z=p.getEventIndicators,
                              get_nominals=p.getNominalsOfContinuousStates, set_time=p.setTime, input=_NoInput(),

@@ -1,7 +1,7 @@
 """The warnings a user needs, through FMPy: the current input clipped (below 0, above
-i_max) and the wire above T_limit, each an fmi2Warning on the step where it begins,
-logged under logStatusWarning with what happened, once per excursion; over_temperature
-says the same as a Boolean output. For every FMU with a wire (the plant, the actuator)."""
+i_max), the wire above T_limit and its stress above sigma_limit, each an fmi2Warning on
+the step where it begins, logged under logStatusWarning with what happened, once per
+excursion; over_temperature and over_stress say the same as Boolean outputs. For every FMU with a wire (the plant, the actuator)."""
 
 import pytest
 
@@ -51,7 +51,7 @@ def test_clipped_current_warns_once_per_excursion(path):
 @pytest.mark.parametrize("path", WIRED, ids=[p.stem for p in WIRED])
 def test_over_temperature_warns_when_the_wire_passes_t_limit(path):
     inst = Fmu.get(path).instance()
-    inst.init()
+    inst.init(sigma_limit=1e12)  # 0.4 A also passes the default sigma_limit: its own test below
     t_limit = inst.get("T_limit")
     assert abs(t_limit - (150.0 + ZERO_C)) < 1e-9  # the documented default
     var = inst.fmu.vars["T_limit"]
@@ -92,4 +92,47 @@ def test_t_limit_is_a_parameter_the_user_sets(path):
     bad.set(T_limit=20.0 + ZERO_C)
     assert bad.raw("fmi2ExitInitializationMode") >= 3
     assert "T_limit = 20 degC <= Ta = 24 degC" in bad.messages(), bad.messages()
+    bad.free()
+
+
+@pytest.mark.parametrize("path", WIRED, ids=[p.stem for p in WIRED])
+def test_over_stress_warns_when_the_wire_passes_sigma_limit(path):
+    """sigma_limit / over_stress as T_limit / over_temperature (model reference §1.10): the
+    plant's wire pulls against the return spring, the actuator's (tendon held at 0) isometric."""
+    inst = Fmu.get(path).instance()
+    inst.init()
+    var = inst.fmu.vars["sigma_limit"]
+    assert abs(inst.get("sigma_limit") - 600e6) < 1e-6 and var.unit == "Pa" and var.displayUnit == "MPa"
+    inst.free()
+    limit = 300e6
+    inst = Fmu.get(path).instance()
+    inst.init(sigma_limit=limit)
+    crossings, peak = [], 0.0
+    for heat in (True, False, True):
+        for _ in range(int(4.0 / TS)):
+            before = inst.get("sigma")
+            status, w = step(inst, 0.3 if heat else 0.0)
+            after, over = inst.get("sigma", "over_stress")
+            peak = max(peak, after)
+            assert over == (after > limit), (inst.t, after, over)
+            stress = [m for _, m in w if "wire stress above sigma_limit" in m]
+            if before <= limit < after:
+                assert status == WARNING and len(stress) == 1, (inst.t, w)
+                value = float(stress[0].rsplit("(", 1)[1].rstrip(")"))
+                assert limit / 1e6 < value <= after / 1e6 + 1e-9, stress  # in MPa, at its substep
+                crossings.append(inst.t)
+            else:
+                assert stress == [], (inst.t, w)
+    assert len(crossings) == 2, (crossings, peak)  # once per excursion: heating, cooling, heating again
+    inst.free()
+
+
+@pytest.mark.parametrize("path", WIRED, ids=[p.stem for p in WIRED])
+def test_sigma_limit_given_in_mpa_is_refused(path):
+    bad = Fmu.get(path).instance()
+    bad.s.setupExperiment(startTime=0.0)
+    bad.s.enterInitializationMode()
+    bad.set(sigma_limit=600.0)
+    assert bad.raw("fmi2ExitInitializationMode") >= 3
+    assert "sigma_limit = 600 Pa: must be >= 1 MPa" in bad.messages(), bad.messages()
     bad.free()

@@ -10,7 +10,9 @@ pub mod physics;
 use fmi2::md::*;
 use fmi2::{real_ro, real_rw, Access, ContinuousState, Events, Model, StateVisitor, Var};
 use physics::{Mode, Params, Plant, KNOWNS};
-use sma_physics::wire::{branch_text, taut_text, MeFlags, Watch, Xorshift, OVER_TEMPERATURE};
+use sma_physics::wire::{
+    branch_text, taut_text, MeFlags, Sides, Watch, Xorshift, OVER_STRESS, OVER_TEMPERATURE,
+};
 
 /// The FMU's model: the plant plus its three held inputs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -29,6 +31,8 @@ pub struct SmaFingerPlant {
     pub hot: bool,
     /// Model Exchange: the sign of ξA at the last event (the direct-branch indicator's side).
     pub xi_up: bool,
+    /// `over_stress` (σ > sigma_limit), as of the last step or event.
+    pub stressed: bool,
 }
 
 impl Default for Params {
@@ -54,6 +58,7 @@ impl Default for SmaFingerPlant {
             watch: Watch::default(),
             hot: false,
             xi_up: false,
+            stressed: false,
         }
     }
 }
@@ -84,6 +89,7 @@ impl SmaFingerPlant {
             taut: &mut self.last_taut,
             hot: &mut self.hot,
             xi_up: &mut self.xi_up,
+            stressed: &mut self.stressed,
         };
         let wire = self.plant.wire;
         wire.me_update(
@@ -248,6 +254,15 @@ static SIGNALS: &[Var<SmaFingerPlant>] = &[
         )
         .output(),
         Access::Boolean(|m| m.hot, None),
+    ),
+    Var::new(
+        VarMeta::boolean(
+            9,
+            "over_stress",
+            "true while sigma > sigma_limit (the FMU warns when it becomes true)",
+        )
+        .output(),
+        Access::Boolean(|m| m.stressed, None),
     ),
     // Inputs, held constant over each communication step.
     Var::new(
@@ -514,7 +529,7 @@ impl Model for SmaFingerPlant {
     fn variables() -> &'static [Var<Self>] {
         static TABLE: std::sync::OnceLock<Vec<Var<SmaFingerPlant>>> = std::sync::OnceLock::new();
         TABLE.get_or_init(|| {
-            let wire: [Var<SmaFingerPlant>; 18] = sma_physics::wire_variables!(plant.p.wire);
+            let wire: [Var<SmaFingerPlant>; 19] = sma_physics::wire_variables!(plant.p.wire);
             SIGNALS
                 .iter()
                 .copied()
@@ -548,6 +563,7 @@ impl Model for SmaFingerPlant {
         self.last_mode = ev.mode.code();
         self.last_taut = ev.taut;
         self.hot = self.plant.x[0] > self.plant.p.wire.t_limit;
+        self.stressed = ev.sigma > self.plant.p.wire.sigma_limit;
         self.xi_up = xi_a > 0.0;
         self.watch = Watch::default();
         if self.plant.x.iter().all(|v| v.is_finite()) {
@@ -570,7 +586,8 @@ impl Model for SmaFingerPlant {
         let u = self
             .plant
             .held(self.current, self.load_mass, self.slack, self.tau_ext);
-        let t_limit = self.plant.p.wire.t_limit;
+        let (t_limit, sigma_limit) = (self.plant.p.wire.t_limit, self.plant.p.wire.sigma_limit);
+        let mut stressed = self.stressed;
         for j in 0..n {
             let before = self.plant.x[0];
             let e = self.plant.substep(&u, hs);
@@ -581,6 +598,10 @@ impl Model for SmaFingerPlant {
                     self.plant.x[0] - sma_physics::ZERO_CELSIUS,
                 );
             }
+            if e.sigma > sigma_limit && !stressed {
+                events.warn(t + (j + 1) as f64 * hs, OVER_STRESS, e.sigma / 1e6);
+            }
+            stressed = e.sigma > sigma_limit;
             let code = e.mode.code();
             if events.enabled() {
                 let ts = t + (j + 1) as f64 * hs;
@@ -595,6 +616,7 @@ impl Model for SmaFingerPlant {
             self.last_taut = e.taut;
         }
         self.hot = self.plant.x[0] > t_limit;
+        self.stressed = stressed;
         if self.plant.x.iter().all(|v| v.is_finite()) {
             Ok(())
         } else {
@@ -612,6 +634,7 @@ impl Model for SmaFingerPlant {
             self.last_taut,
             self.watch,
             self.hot,
+            self.stressed,
         );
         let r = self.do_step(t, h, events);
         if r.is_err() {
@@ -622,6 +645,7 @@ impl Model for SmaFingerPlant {
                 self.last_taut,
                 self.watch,
                 self.hot,
+                self.stressed,
             ) = kept;
         }
         r
@@ -637,6 +661,7 @@ impl Model for SmaFingerPlant {
         v.int(&mut self.watch.clip);
         v.boolean(&mut self.hot);
         v.boolean(&mut self.xi_up);
+        v.boolean(&mut self.stressed);
     }
 
     const MODEL_EXCHANGE: bool = true;
@@ -663,9 +688,10 @@ impl Model for SmaFingerPlant {
             derivative: 404,
         },
     ];
-    /// The slack switch, T − T_limit, and the direct heating/cooling change (constant 1
-    /// where CA = CM: there ξA ≡ ξM, so R's rate is continuous through every change).
-    const EVENT_INDICATORS: usize = 3;
+    /// The slack switch, T − T_limit, the direct heating/cooling change (constant 1 where
+    /// CA = CM: there ξA ≡ ξM, so R's rate is continuous through every change), and
+    /// σ − sigma_limit.
+    const EVENT_INDICATORS: usize = 4;
     const DIRECTIONAL: bool = true;
 
     fn get_states(&self, x: &mut [f64]) {
@@ -681,7 +707,12 @@ impl Model for SmaFingerPlant {
     fn event_indicators(&self, z: &mut [f64]) {
         let x = &self.plant.x;
         let (ev, xi_a, _) = self.plant.eval_rates(x, &self.held());
-        let f = (self.last_taut, self.hot, self.xi_up);
+        let f = Sides {
+            taut: self.last_taut,
+            hot: self.hot,
+            xi_up: self.xi_up,
+            stressed: self.stressed,
+        };
         self.plant.wire.event_indicators(&ev, xi_a, x[0], f, z);
     }
     fn me_event(&mut self, t: f64, events: &mut Events) {

@@ -11,8 +11,8 @@ use std::sync::OnceLock;
 use fmi2::md::*;
 use fmi2::{bool_ro, int_ro, real_ro, real_rw, ContinuousState, Events, Model, StateVisitor, Var};
 use sma_physics::wire::{
-    branch_text, clip, flush_subnormals, substeps, taut_text, MeFlags, Memories, Mode, Watch, Wire,
-    WireParams, Xorshift, OVER_TEMPERATURE,
+    branch_text, clip, flush_subnormals, substeps, taut_text, MeFlags, Memories, Mode, Sides,
+    Watch, Wire, WireParams, Xorshift, OVER_STRESS, OVER_TEMPERATURE,
 };
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -42,6 +42,8 @@ pub struct SmaWireActuator {
     /// not at the end of a step; and the side of the direct-branch indicator.
     pub me: bool,
     pub xi_up: bool,
+    /// `over_stress` (σ > sigma_limit), as of the last step or event.
+    pub stressed: bool,
 }
 
 /// The knowns of the partial derivatives: T, R, current, x_tendon, v_tendon.
@@ -75,6 +77,7 @@ impl Default for SmaWireActuator {
             hot: false,
             me: false,
             xi_up: false,
+            stressed: false,
         };
         m.derive();
         m
@@ -187,6 +190,7 @@ impl SmaWireActuator {
             taut: &mut self.last_taut,
             hot: &mut self.hot,
             xi_up: &mut self.xi_up,
+            stressed: &mut self.stressed,
         };
         let (temp, r) = (self.s[0], self.s[1]);
         self.wire.me_update(
@@ -238,7 +242,7 @@ const OVERSTRAINED: &str = "tendon motion beyond 10 % of the wire length (x_tend
 
 fn table() -> Vec<Var<SmaWireActuator>> {
     type V = Var<SmaWireActuator>;
-    let signals: [V; 9] = [
+    let signals: [V; 10] = [
         Var::new(
             VarMeta::real(
                 0,
@@ -295,6 +299,15 @@ fn table() -> Vec<Var<SmaWireActuator>> {
             bool_ro!(|m| m.hot),
         ),
         Var::new(
+            VarMeta::boolean(
+                6,
+                "over_stress",
+                "true while sigma > sigma_limit (the FMU warns when it becomes true)",
+            )
+            .output(),
+            bool_ro!(|m| m.stressed),
+        ),
+        Var::new(
             VarMeta::real(
                 10,
                 "current",
@@ -328,7 +341,7 @@ fn table() -> Vec<Var<SmaWireActuator>> {
             real_rw!(v_tendon),
         ),
     ];
-    let wire: [V; 18] = sma_physics::wire_variables!(wire.p);
+    let wire: [V; 19] = sma_physics::wire_variables!(wire.p);
     let rest: [V; 10] = [
         Var::new(
             VarMeta::integer(127, "n_sub", "RK4 substeps per 5 ms of communication step [chosen]")
@@ -441,6 +454,7 @@ impl Model for SmaWireActuator {
         self.last_mode = ev.mode.code();
         self.last_taut = ev.taut;
         self.hot = self.s[0] > self.wire.p.t_limit;
+        self.stressed = ev.sigma > self.wire.p.sigma_limit;
         self.xi_up = xi_a > 0.0;
         self.watch = Watch::default();
         self.overstrained = false;
@@ -469,6 +483,7 @@ impl Model for SmaWireActuator {
         let (x0, v) = (self.x_tendon, self.v_tendon);
         let n = substeps(h, self.n_sub);
         let hs = h / n as f64;
+        let mut stressed = self.stressed;
         for j in 0..n {
             let tau = j as f64 * hs;
             let s = self.s;
@@ -501,6 +516,10 @@ impl Model for SmaWireActuator {
                 -v / p.l0,
             );
             self.wire.update_memories(&ev, sn[0], sn[1], &mut self.mem);
+            if ev.sigma > p.sigma_limit && !stressed {
+                events.warn(t + (j + 1) as f64 * hs, OVER_STRESS, ev.sigma / 1e6);
+            }
+            stressed = ev.sigma > p.sigma_limit;
             if events.enabled() {
                 let ts = t + (j + 1) as f64 * hs;
                 if ev.mode.code() != self.last_mode {
@@ -515,6 +534,7 @@ impl Model for SmaWireActuator {
         }
         self.x_end = x0 + v * h;
         self.hot = self.s[0] > p.t_limit;
+        self.stressed = stressed;
         let over = self.x_end.abs() > 0.1 * p.l0;
         if over && !self.overstrained {
             events.warn(t + h, OVERSTRAINED, self.x_end);
@@ -546,6 +566,7 @@ impl Model for SmaWireActuator {
         v.boolean(&mut self.hot);
         v.boolean(&mut self.me);
         v.boolean(&mut self.xi_up);
+        v.boolean(&mut self.stressed);
     }
 
     const MODEL_EXCHANGE: bool = true;
@@ -560,8 +581,9 @@ impl Model for SmaWireActuator {
             derivative: 401,
         },
     ];
-    /// The slack switch, T − T_limit, the direct heating/cooling change (as the plant's).
-    const EVENT_INDICATORS: usize = 3;
+    /// The slack switch, T − T_limit, the direct heating/cooling change, σ − sigma_limit (as
+    /// the plant's).
+    const EVENT_INDICATORS: usize = 4;
     const DIRECTIONAL: bool = true;
 
     fn model_exchange_started(&mut self) {
@@ -580,7 +602,12 @@ impl Model for SmaWireActuator {
     fn event_indicators(&self, z: &mut [f64]) {
         // at the tendon input as it is (the outputs' x in ME)
         let (ev, xi_a, _) = self.eval_rates();
-        let f = (self.last_taut, self.hot, self.xi_up);
+        let f = Sides {
+            taut: self.last_taut,
+            hot: self.hot,
+            xi_up: self.xi_up,
+            stressed: self.stressed,
+        };
         self.wire.event_indicators(&ev, xi_a, self.s[0], f, z);
     }
     fn me_event(&mut self, t: f64, events: &mut Events) {

@@ -40,7 +40,8 @@ fn step_path_does_not_allocate() {
         };
         [current, 0.0, 0.0]
     });
-    // the wire passing T_limit = 150 degC once under a held 0.3 A (it settles far above)
+    // the wire passing T_limit = 150 degC once under a held 0.3 A (it settles far above),
+    // and sigma_limit
     let hot = rounds(|_| [0.3, 0.0, 0.0]);
     // the tendon beyond 10 % of L0 = 0.34 m in each of ten half-periods of 0.04 sin(pi t)
     let w = std::f64::consts::PI;
@@ -50,7 +51,7 @@ fn step_path_does_not_allocate() {
     });
     for (what, (n, warnings), least) in [
         ("clipped current", clipped, 8),
-        ("T_limit", hot, 1),
+        ("T_limit", hot, 2),
         ("tendon stroke", stroke, 10),
     ] {
         assert_eq!(n, 0, "{what}: {n} heap allocations in 2000 steps");
@@ -59,8 +60,16 @@ fn step_path_does_not_allocate() {
             "{what}: {warnings} steps with warnings, expected at least {least}"
         );
     }
-    assert_eq!(hot.1, 1, "one excursion past T_limit, one warning");
-    assert_eq!(stroke.1, 10, "one warning per excursion of the tendon");
+    // held isometric (x = 0), the heated wire also passes sigma_limit = 600 MPa, on a step
+    // of its own; the stroke stretches the wire past it in each of its five negative halves
+    assert_eq!(
+        hot.1, 2,
+        "one excursion past T_limit and one past sigma_limit"
+    );
+    assert_eq!(
+        stroke.1, 15,
+        "one warning per excursion of the tendon, and one per excursion past sigma_limit"
+    );
     let probe = ALLOC.count();
     drop(std::hint::black_box(vec![1u8; 16]));
     assert!(

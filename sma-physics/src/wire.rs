@@ -35,11 +35,17 @@ pub struct WireParams {
     /// Temperature above which the FMU warns and raises `over_temperature` (no effect on
     /// the physics).
     pub t_limit: f64,
+    /// Stress above which the FMU warns and raises `over_stress` (no effect on the physics).
+    pub sigma_limit: f64,
 }
 
 /// T_limit's default [chosen]: well above Af, where Flexinol's datasheet warns of
 /// degradation of the shape memory.
 pub const T_LIMIT_C: f64 = 150.0;
+
+/// sigma_limit's default [chosen]: above this finger's peaks (520 MPa in the open-loop
+/// check, 352 MPa in Exp. e) and far below the wire's tensile strength.
+pub const SIGMA_LIMIT: f64 = 600e6;
 
 impl WireParams {
     /// Every field NaN: what a variable table applies its start values to (the wire's
@@ -65,6 +71,7 @@ impl WireParams {
         omega: f64::NAN,
         theta_t: f64::NAN,
         t_limit: f64::NAN,
+        sigma_limit: f64::NAN,
     };
 }
 
@@ -160,6 +167,8 @@ impl Watch {
 
 /// The over-temperature warning; its value is the temperature in degC.
 pub const OVER_TEMPERATURE: &str = "wire temperature above T_limit (T_wire, degC)";
+/// The over-stress warning; its value is the stress in MPa.
+pub const OVER_STRESS: &str = "wire stress above sigma_limit (sigma, MPa)";
 
 impl WireParams {
     pub fn derive(&self) -> WireDerived {
@@ -205,6 +214,7 @@ impl WireParams {
             ("Omega", self.omega),
             ("Theta", self.theta_t),
             ("T_limit", self.t_limit),
+            ("sigma_limit", self.sigma_limit),
         ]);
         for (n, v) in all {
             if !v.is_finite() {
@@ -250,6 +260,12 @@ impl WireParams {
                 "T_limit = {} degC <= Ta = {} degC: the limit must lie above the ambient temperature",
                 c(self.t_limit),
                 c(self.ta)
+            ));
+        }
+        if self.sigma_limit < 1e6 {
+            return Err(format!(
+                "sigma_limit = {} Pa: must be >= 1 MPa (the limit is in Pa: MPa entered as Pa?)",
+                self.sigma_limit
             ));
         }
         if self.omega >= 0.0 {
@@ -496,6 +512,17 @@ pub struct MeFlags<'a> {
     pub taut: &'a mut bool,
     pub hot: &'a mut bool,
     pub xi_up: &'a mut bool,
+    pub stressed: &'a mut bool,
+}
+
+/// The flags the event indicators sit beside (each indicator's dead band lies on the side
+/// of the last event): `taut`, `over_temperature`, the side of ξA, `over_stress`.
+#[derive(Clone, Copy, Debug)]
+pub struct Sides {
+    pub taut: bool,
+    pub hot: bool,
+    pub xi_up: bool,
+    pub stressed: bool,
 }
 
 pub fn branch_text(m: Mode) -> &'static str {
@@ -515,32 +542,25 @@ pub fn taut_text(taut: bool) -> &'static str {
 }
 
 impl Wire {
-    /// The three event indicators: the slack switch σ_trial, T − T_limit, and ξA where
-    /// CA ≠ CM (the direct heating/cooling change; the constant 1 where CA = CM, since there
-    /// ξA ≡ ξM and Ṙ stays continuous through every branch change).
-    pub fn event_indicators(
-        &self,
-        ev: &Eval,
-        xi_a: f64,
-        temp: f64,
-        f: (bool, bool, bool),
-        z: &mut [f64],
-    ) {
+    /// The four event indicators: the slack switch σ_trial, T − T_limit, ξA where CA ≠ CM
+    /// (the direct heating/cooling change; the constant 1 where CA = CM, since there
+    /// ξA ≡ ξM and Ṙ stays continuous through every branch change), and σ − sigma_limit.
+    pub fn event_indicators(&self, ev: &Eval, xi_a: f64, temp: f64, f: Sides, z: &mut [f64]) {
         let side = |on: bool, band: f64| if on { band } else { -band };
-        let (taut, hot, xi_up) = f;
-        z[0] = ev.sigma_trial + side(taut, BAND_SIGMA);
-        z[1] = temp - self.p.t_limit + side(hot, BAND_T);
+        z[0] = ev.sigma_trial + side(f.taut, BAND_SIGMA);
+        z[1] = temp - self.p.t_limit + side(f.hot, BAND_T);
         z[2] = if self.p.ca != self.p.cm {
-            xi_a + side(xi_up, BAND_XI)
+            xi_a + side(f.xi_up, BAND_XI)
         } else {
             1.0
         };
+        z[3] = ev.sigma - self.p.sigma_limit + side(f.stressed, BAND_SIGMA);
     }
 
     /// Model Exchange's discrete update at a state (T, R) with its evaluation `ev`: the
     /// memories of the inactive branches re-anchored (as after every CS substep), a branch
-    /// change logged; at an event also the flags `taut` and `over_temperature` and the
-    /// direct-branch indicator's side. `log(what, value, warning)` for each change.
+    /// change logged; at an event also the flags `taut`, `over_temperature` and
+    /// `over_stress` and the direct-branch indicator's side. `log(what, value, warning)` for each change.
     #[allow(clippy::too_many_arguments)]
     pub fn me_update(
         &self,
@@ -592,6 +612,20 @@ impl Wire {
                 );
             }
             *f.hot = hot;
+        }
+        let stressed = ev.sigma > self.p.sigma_limit;
+        if stressed != *f.stressed {
+            let mpa = ev.sigma / 1e6;
+            if stressed {
+                log(OVER_STRESS, mpa, true);
+            } else {
+                log(
+                    "wire stress back below sigma_limit (sigma, MPa)",
+                    mpa,
+                    false,
+                );
+            }
+            *f.stressed = stressed;
         }
         *f.xi_up = xi_a > 0.0;
     }
@@ -663,7 +697,7 @@ pub fn flush_subnormals(x: &mut [f64]) {
 }
 
 /// The wire's parameters as FMI variable-table rows, for every model with a wire: one
-/// metadata list (names, value references 100–116 and 140, defaults, units, provenance) with the
+/// metadata list (names, value references 100–116, 140 and 141, defaults, units, provenance) with the
 /// accessors at `$path` (the model's `WireParams` field). Expands to an array of
 /// `fmi2::Var`; the calling crate depends on `fmi2`.
 #[macro_export]
@@ -734,6 +768,13 @@ macro_rules! wire_variables {
                 pk(140, "T_limit", "Temperature above which the FMU warns and over_temperature is true [chosen] 150 degC, \
                     where Flexinol's datasheet warns of degradation; no effect on the physics", $crate::wire::T_LIMIT_C),
                 real_rw!($($path)+.t_limit),
+            ),
+            Var::new(
+                VarMeta::real(141, "sigma_limit", "Stress above which the FMU warns and over_stress is true [chosen] 600 MPa, \
+                    above this finger's peaks and far below the wire's tensile strength; no effect on the physics")
+                    .parameter($crate::wire::SIGMA_LIMIT)
+                    .units("Pa", "MPa"),
+                real_rw!($($path)+.sigma_limit),
             ),
         ]
     }};

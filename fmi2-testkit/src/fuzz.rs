@@ -755,8 +755,11 @@ impl Runner<'_> {
                     VarType::Integer => value.clamp(-1e6, 1e6) as i32 as f64,
                     VarType::Boolean => 0.0,
                 };
-                let in_range =
-                    x.is_finite() && v.min.is_none_or(|m| x >= m) && v.max.is_none_or(|m| x <= m);
+                // +INF is a value only where the start is +INF (a limit that is off)
+                let off = x == f64::INFINITY && v.start == Some(f64::INFINITY);
+                let in_range = (x.is_finite() || off)
+                    && v.min.is_none_or(|m| x >= m)
+                    && v.max.is_none_or(|m| x <= m);
                 let settable = matches!(v.causality, Causality::Input | Causality::Parameter)
                     && (v.causality == Causality::Input
                         || v.variability == Variability::Tunable

@@ -146,7 +146,10 @@ pub fn check_set<M>(var: &Var<M>, value: Value, phase: Phase, fname: &str) -> Re
         Value::Integer(i) => i as f64,
         Value::Boolean(_) => return Ok(()),
     };
-    if !x.is_finite() {
+    // +INF is a value only of a variable whose start is +INF (a limit that is off, e.g. the
+    // controller's T_guard), so that it can be set back and travels in a serialized state.
+    let off = x == f64::INFINITY && m.start == Some(f64::INFINITY);
+    if !x.is_finite() && !off {
         return Err(format!("{} = {x}: value must be finite", who()));
     }
     if let Some(lo) = m.min {

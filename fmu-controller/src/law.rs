@@ -27,6 +27,19 @@ pub const BETA_MAX: f64 = 10.0;
 /// in one call.
 pub const MAX_SAMPLES_PER_CALL: u64 = 10_000_000;
 
+/// The wire the guard protects by default: the plant's Flexinol 0.1 mm (sma-physics
+/// `wire_variables!`): diameter m and density kg/m³, from which the defaults of `Ac` and
+/// `m_wire` are computed with the operations of `WireParams::derive` (the plant's bits).
+pub const GUARD_D: f64 = 1.0e-4;
+pub const GUARD_RHO: f64 = 6450.0;
+/// Ac = π·d, the plant's surface per length.
+pub const GUARD_AC: f64 = std::f64::consts::PI * GUARD_D;
+/// m_wire = ρ·(π·d²/4), the plant's mass per length.
+pub const GUARD_M_WIRE: f64 = GUARD_RHO * (std::f64::consts::PI * GUARD_D * GUARD_D / 4.0);
+/// The lowest ambient temperature accepted (−100 °C, as `fmi2::md::units::T_MIN_K`, which
+/// a test checks): below it the value is a Celsius temperature typed as kelvin.
+pub const TA_MIN_K: f64 = 173.15;
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {
     pub kind: i32,
@@ -57,6 +70,18 @@ pub struct Gains {
     pub u_max: f64,
     /// Feed the observer the input `current_applied` instead of the own output.
     pub use_current_input: bool,
+    /// Thermal guard (docs/model-reference.md §2.12): the limit on the model estimate T̂
+    /// of the wire temperature, K; +∞ = off.
+    pub t_guard: f64,
+    /// The heat balance of the protected wire: resistance per length Ω/m, convection
+    /// coefficient W/(m²·K), surface per length m²/m, mass per length kg/m, specific heat
+    /// J/(kg·K), ambient temperature K.
+    pub rc: f64,
+    pub h: f64,
+    pub ac: f64,
+    pub m_wire: f64,
+    pub cp: f64,
+    pub ta: f64,
 }
 
 impl Gains {
@@ -91,6 +116,13 @@ impl Gains {
         u_min: f64::NAN,
         u_max: f64::NAN,
         use_current_input: false,
+        t_guard: f64::NAN,
+        rc: f64::NAN,
+        h: f64::NAN,
+        ac: f64::NAN,
+        m_wire: f64::NAN,
+        cp: f64::NAN,
+        ta: f64::NAN,
     };
 }
 
@@ -205,6 +237,68 @@ impl Gains {
                 g.etheta_source
             ));
         }
+        g.validate_guard()
+    }
+
+    /// The thermal guard's rules (§2.12).
+    fn validate_guard(&self) -> Result<(), String> {
+        let g = self;
+        let wire = [
+            ("Rc", g.rc),
+            ("h", g.h),
+            ("Ac", g.ac),
+            ("m_wire", g.m_wire),
+            ("cp", g.cp),
+        ];
+        for (n, v) in wire.into_iter().chain([("Ta", g.ta)]) {
+            if !v.is_finite() {
+                return Err(format!("{n} = {v}: every parameter must be finite"));
+            }
+            if v.abs() > MAX_MAGNITUDE {
+                return Err(format!(
+                    "{n} = {v}: magnitude above {MAX_MAGNITUDE:e} (the heat balance would overflow)"
+                ));
+            }
+        }
+        for (n, v) in wire {
+            if v <= 0.0 {
+                return Err(format!("{n} = {v}: must be > 0"));
+            }
+        }
+        if g.ta < TA_MIN_K {
+            return Err(format!(
+                "Ta = {} K: below {TA_MIN_K} K, this looks like degC given as K (Ta is in K: \
+                 {} degC is {} K)",
+                g.ta,
+                g.ta,
+                g.ta + sma_physics::ZERO_CELSIUS
+            ));
+        }
+        if g.t_guard.is_nan() {
+            return Err(format!(
+                "T_guard = {}: must be +INF (guard off) or a temperature in K above Ta",
+                g.t_guard
+            ));
+        }
+        if g.t_guard != f64::INFINITY && !(g.t_guard.is_finite() && g.t_guard > g.ta) {
+            return Err(format!(
+                "T_guard = {} K <= Ta = {} K: the guard must lie above the ambient temperature \
+                 (T_guard is in K: {} degC is {} K; +INF turns the guard off)",
+                g.t_guard,
+                g.ta,
+                g.t_guard,
+                g.t_guard + sma_physics::ZERO_CELSIUS
+            ));
+        }
+        // the guard's constants must give a finite, positive time constant
+        let k = Invariants::of(g);
+        if !(k.th_tau.is_finite() && k.th_tau > 0.0 && k.th_one_me > 0.0 && k.th_gain.is_finite()) {
+            return Err(format!(
+                "m_wire = {}, cp = {}, h = {}, Ac = {}, Rc = {}: the wire's time constant \
+                 m_wire*cp/(h*Ac) = {} s must be finite and > 0, and Ts/tau must not underflow",
+                g.m_wire, g.cp, g.h, g.ac, g.rc, k.th_tau
+            ));
+        }
         Ok(())
     }
 }
@@ -303,6 +397,13 @@ pub struct Invariants {
     pub k3b3: f64,
     /// k3·β3·ea_min^(β3−1): the divisor of the singular term while |ea| < ea_min.
     pub k3b3_floor: f64,
+    /// Thermal guard (§2.12): τ = m·cp/(h·Ac), e = exp(−Ts/τ), 1 − e, Rc/(h·Ac) (so that
+    /// T∞(i) = Ta + i²·th_gain) and h·Ac/Rc (its inverse, for i*).
+    pub th_tau: f64,
+    pub th_e: f64,
+    pub th_one_me: f64,
+    pub th_gain: f64,
+    pub th_inv_gain: f64,
 }
 
 impl Invariants {
@@ -327,6 +428,22 @@ impl Invariants {
             b3m1: g.beta3 - 1.0,
             k3b3: g.k3 * g.beta3,
             k3b3_floor: g.k3 * g.beta3 * math::powf(g.ea_min, g.beta3 - 1.0),
+            ..Invariants::thermal(g)
+        }
+    }
+
+    /// The thermal guard's part (the law's fields zero).
+    fn thermal(g: &Gains) -> Self {
+        let h_ac = g.h * g.ac;
+        let tau = g.m_wire * g.cp / h_ac;
+        let e = math::exp(-g.ts / tau);
+        Invariants {
+            th_tau: tau,
+            th_e: e,
+            th_one_me: 1.0 - e,
+            th_gain: g.rc / h_ac,
+            th_inv_gain: h_ac / g.rc,
+            ..Invariants::default()
         }
     }
 }
@@ -345,6 +462,11 @@ pub struct Controller {
     /// Latest measurement y_k.
     pub y_last: f64,
     pub diag: Diag,
+    /// Thermal guard (§2.12): the model estimate T̂ of the wire temperature, K, at the
+    /// current sample instant, from the currents the controller commanded.
+    pub t_hat: f64,
+    /// The guard reduced the last output u.
+    pub guard_active: bool,
 }
 
 impl Controller {
@@ -357,6 +479,10 @@ impl Controller {
             u: 0.0,
             y_last: 0.0,
             diag: Diag::default(),
+            // Ta from `init`; a number before it (the gains may still be UNSET), so that a
+            // state saved before initialization is finite
+            t_hat: 0.0,
+            guard_active: false,
         }
     }
 
@@ -390,6 +516,7 @@ impl Controller {
     /// reference tuple at t0); computes u_0.
     pub fn init(&mut self, y0: f64, bypass: RefTuple) {
         self.derive();
+        self.t_hat = self.g.ta;
         self.xhat = [y0, 0.0, 0.0, 0.0];
         self.y_last = y0;
         self.diag.gain = self.observer_gain(0.0);
@@ -414,6 +541,9 @@ impl Controller {
     /// [t_k, t_k + Ts)) instead of the controller's own output u_k.
     #[inline]
     pub fn step_applied(&mut self, y: f64, r: f64, bypass: RefTuple, u_applied: f64) {
+        // 0. The guard's estimate over [t_k, t_k + Ts), from the current commanded (u_k, the
+        // own output, whatever the observer is fed).
+        self.t_hat = self.t_hat_after(self.u);
         // 1. Observer (forward Euler, all right-hand sides from the old x̂, fed the applied u_k).
         let g = &self.g;
         let k = &self.k.obs;
@@ -445,8 +575,52 @@ impl Controller {
         } else {
             bypass
         };
-        // 3. Law; 4. output.
+        // 3. Law; 4. guard and output.
         self.law(reference);
+    }
+
+    /// T∞(i) = Ta + i²·Rc/(h·Ac): the temperature a current i held forever settles at.
+    #[inline]
+    pub fn t_inf(&self, i: f64) -> f64 {
+        self.g.ta + i * i * self.k.th_gain
+    }
+
+    /// T̂ at the end of a sample with the current i held over it (exact for a held current).
+    #[inline]
+    pub fn t_hat_after(&self, i: f64) -> f64 {
+        let t_inf = self.t_inf(i);
+        t_inf + (self.t_hat - t_inf) * self.k.th_e
+    }
+
+    /// §2.12: the current that brings T̂ exactly to T_guard at the end of the sample,
+    /// 0 when even 0 A cannot.
+    #[inline]
+    pub fn i_star(&self) -> f64 {
+        let k = &self.k;
+        let q = (self.g.t_guard - self.t_hat * k.th_e) / k.th_one_me - self.g.ta;
+        if q > 0.0 {
+            (k.th_inv_gain * q).sqrt()
+        } else {
+            0.0
+        }
+    }
+
+    /// §2.12: limit u so that T̂ at the end of the sample stays at or below T_guard.
+    /// Off (T_guard = +∞): leaves u as it is.
+    #[inline]
+    fn guard(&mut self) {
+        let u = self.u;
+        let t_guard = self.g.t_guard;
+        // NaN T_guard (not validated) also leaves u alone
+        self.guard_active = false;
+        if t_guard == f64::INFINITY || t_guard.is_nan() {
+            return;
+        }
+        if self.t_inf(u) > t_guard && self.t_hat_after(u) > t_guard {
+            let v = self.i_star().min(u).max(self.g.u_min);
+            self.guard_active = v < u;
+            self.u = v;
+        }
     }
 
     /// §2.5 (ANFTSMC) or §2.6 (ESMC): sets u and the diagnostics.
@@ -491,6 +665,7 @@ impl Controller {
         let u_raw = u_eq + u_sw + u_d;
         // clip = min(max(x, lo), hi) (§0): never panics, even on a set not yet validated
         self.u = u_raw.max(g.u_min).min(g.u_max);
+        self.guard();
         let gain = self.diag.gain;
         self.diag = Diag {
             s,

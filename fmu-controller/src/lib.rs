@@ -9,7 +9,7 @@
 pub mod law;
 
 use fmi2::md::*;
-use fmi2::{bool_rw, int_rw, real_ro, real_rw, Events, Model, StateVisitor, Var};
+use fmi2::{bool_ro, bool_rw, int_rw, real_ro, real_rw, Events, Model, StateVisitor, Var};
 use law::{Controller, Gains, RefTuple};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -84,6 +84,10 @@ impl AnftsmcController {
     }
 }
 
+/// The thermal guard's event messages; the value is T_hat in degC.
+pub const GUARD_ON: &str = "thermal guard limiting the output current (T_hat, degC)";
+pub const GUARD_OFF: &str = "thermal guard no longer limiting the output current (T_hat, degC)";
+
 const fn gain(vr: u32, name: &'static str, desc: &'static str, start: f64) -> VarMeta {
     VarMeta::real(vr, name, desc).tunable(start)
 }
@@ -93,7 +97,8 @@ pub static VARIABLES: &[Var<AnftsmcController>] = &[
     // Outputs: change only inside fmi2DoStep (sampled controller), so no direct
     // feed-through at a communication point.
     Var::new(
-        VarMeta::real(0, "current", "Wire current command u, saturated to [u_min, u_max]; held over the next step")
+        VarMeta::real(0, "current", "Wire current command u, saturated to [u_min, u_max] and limited by the thermal \
+             guard; held over the next step")
             .output()
             .discrete()
             .unit("A"),
@@ -153,6 +158,21 @@ pub static VARIABLES: &[Var<AnftsmcController>] = &[
             .output()
             .discrete(),
         real_ro!(|m| m.c.diag.gain),
+    ),
+    Var::new(
+        VarMeta::boolean(12, "guard_active", "true while the thermal guard reduced the last output current \
+             (T_hat would exceed T_guard), docs/model-reference.md §2.12")
+        .output(),
+        bool_ro!(|m| m.c.guard_active),
+    ),
+    // Locals.
+    Var::new(
+        VarMeta::real(13, "T_hat", "Thermal guard's model estimate of the wire temperature from the commanded \
+             current (heat balance with Rc, h, Ac, m_wire, cp, Ta), docs/model-reference.md §2.12")
+        .local()
+        .discrete()
+        .units("K", "degC"),
+        real_ro!(|m| m.c.t_hat),
     ),
     // Inputs.
     Var::new(
@@ -284,6 +304,48 @@ pub static VARIABLES: &[Var<AnftsmcController>] = &[
         VarMeta::real(133, "u_max", "Upper current limit [paper] 0.4 A").tunable(0.4).unit("A"),
         real_rw!(c.g.u_max),
     ),
+    // Thermal guard (docs/model-reference.md §2.12): off by default.
+    Var::new(
+        VarMeta::real(134, "T_guard", "Thermal guard [chosen] off (INF): the output current is limited so that the \
+             model estimate T_hat stays <= T_guard (in K, above Ta), docs/model-reference.md §2.12")
+            .tunable(f64::INFINITY)
+            .min(fmi2::md::units::T_MIN_K)
+            .units("K", "degC"),
+        real_rw!(c.g.t_guard),
+    ),
+    Var::new(
+        VarMeta::real(135, "Rc", "Thermal guard: wire resistance per length [paper] as the plant's Rc").parameter(126.0).unit("Ohm/m"),
+        real_rw!(c.g.rc),
+    ),
+    Var::new(
+        VarMeta::real(136, "h", "Thermal guard: convection coefficient [lit] as the plant's h").parameter(150.0).unit("W/(m2.K)"),
+        real_rw!(c.g.h),
+    ),
+    Var::new(
+        // m2/m is m: the catalog's "m"
+        VarMeta::real(137, "Ac", "Thermal guard: wire surface per length (m2/m) pi*d, d = 0.1 mm, as the plant's")
+            .parameter(law::GUARD_AC)
+            .unit("m"),
+        real_rw!(c.g.ac),
+    ),
+    Var::new(
+        VarMeta::real(138, "m_wire", "Thermal guard: wire mass per length, rho*pi*d^2/4 with rho = 6450 kg/m3, \
+             d = 0.1 mm, as the plant's")
+        .parameter(law::GUARD_M_WIRE)
+        .unit("kg/m"),
+        real_rw!(c.g.m_wire),
+    ),
+    Var::new(
+        VarMeta::real(139, "cp", "Thermal guard: specific heat [lit] as the plant's cp").parameter(837.0).unit("J/(kg.K)"),
+        real_rw!(c.g.cp),
+    ),
+    Var::new(
+        VarMeta::real(140, "Ta", "Thermal guard: ambient temperature [paper] 24 degC, as the plant's Ta")
+            .parameter(24.0 + sma_physics::ZERO_CELSIUS)
+            .min(fmi2::md::units::T_MIN_K)
+            .units("K", "degC"),
+        real_rw!(c.g.ta),
+    ),
 ];
 
 impl Model for AnftsmcController {
@@ -370,6 +432,7 @@ impl Model for AnftsmcController {
         let bypass = self.bypass();
         let mut finite = true;
         for j in 0..n {
+            let guarded = self.c.guard_active;
             let u_obs = if self.c.g.use_current_input {
                 self.current_applied
             } else {
@@ -388,6 +451,15 @@ impl Model for AnftsmcController {
                 events.push(t + (j + 1) as f64 * self.c.g.ts, what, self.c.diag.u_raw);
             }
             self.last_sat = sat;
+            if self.c.guard_active != guarded && events.enabled() {
+                let what = if self.c.guard_active {
+                    GUARD_ON
+                } else {
+                    GUARD_OFF
+                };
+                let t_c = self.c.t_hat - sma_physics::ZERO_CELSIUS;
+                events.push(t + (j + 1) as f64 * self.c.g.ts, what, t_c);
+            }
         }
         if !finite {
             Err("the control law gave a non-finite u_raw (the inputs or gains overflow the law)")
@@ -398,15 +470,33 @@ impl Model for AnftsmcController {
         }
     }
 
-    /// A step changes only the law's memory and diagnostics and `last_sat`: keep those
-    /// (24 numbers) instead of the whole model with its gains.
+    /// A step changes only the law's memory and diagnostics, the guard's estimate and flag
+    /// and `last_sat`: keep those (26 numbers) instead of the whole model with its gains.
     fn step_or_keep(&mut self, t: f64, h: f64, events: &mut Events) -> Result<(), &'static str> {
         let c = &self.c;
-        let kept = (c.xhat, c.z, c.u, c.y_last, c.diag, self.last_sat);
+        let kept = (
+            c.xhat,
+            c.z,
+            c.u,
+            c.y_last,
+            c.diag,
+            c.t_hat,
+            c.guard_active,
+            self.last_sat,
+        );
         let r = self.do_step(t, h, events);
         if r.is_err() {
             let c = &mut self.c;
-            (c.xhat, c.z, c.u, c.y_last, c.diag, self.last_sat) = kept;
+            (
+                c.xhat,
+                c.z,
+                c.u,
+                c.y_last,
+                c.diag,
+                c.t_hat,
+                c.guard_active,
+                self.last_sat,
+            ) = kept;
         }
         r
     }
@@ -433,6 +523,8 @@ impl Model for AnftsmcController {
         }
         v.reals(&mut d.reference);
         v.int(&mut self.last_sat);
+        v.real(&mut self.c.t_hat);
+        v.boolean(&mut self.c.guard_active);
     }
 
     fn restored(&mut self, initialized: bool) -> Result<(), String> {
@@ -445,10 +537,12 @@ impl Model for AnftsmcController {
             .xhat
             .iter()
             .chain(&c.z)
-            .chain([&c.u, &c.y_last])
+            .chain([&c.u, &c.y_last, &c.t_hat])
             .all(|v| v.is_finite());
         if !finite {
-            return Err("an observer, pre-filter or output value is non-finite".into());
+            return Err(
+                "an observer, pre-filter, output or guard-estimate value is non-finite".into(),
+            );
         }
         Ok(())
     }

@@ -48,6 +48,7 @@ pub static CATALOG: &[UnitDef] = &[
     UnitDef::new("s", si(0, 0, 1, 0, 0, 0), &[DISPLAY_MS]),
     UnitDef::new("1/s", si(0, 0, -1, 0, 0, 0), &[]),
     UnitDef::new("Ohm/m", si(1, 1, -3, -2, 0, 0), &[]),
+    UnitDef::new("kg/m", si(1, -1, 0, 0, 0, 0), &[]),
     UnitDef::new("kg/m3", si(1, -3, 0, 0, 0, 0), &[]),
     UnitDef::new("J/(kg.K)", si(0, 2, -2, 0, -1, 0), &[]),
     UnitDef::new("W/(m2.K)", si(1, 0, -3, 0, -1, 0), &[]),

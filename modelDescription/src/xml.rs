@@ -14,6 +14,13 @@ fn ser_real<S: Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
 }
 
 pub fn fmt_real(x: f64) -> String {
+    // xs:double's lexical forms of the special values (Rust writes inf, -inf, NaN)
+    if x.is_infinite() {
+        return if x > 0.0 { "INF" } else { "-INF" }.to_owned();
+    }
+    if x.is_nan() {
+        return "NaN".to_owned();
+    }
     let t = format!("{x:?}");
     t.strip_suffix(".0").map(str::to_owned).unwrap_or(t)
 }

@@ -136,3 +136,26 @@ def test_sigma_limit_given_in_mpa_is_refused(path):
     assert bad.raw("fmi2ExitInitializationMode") >= 3
     assert "sigma_limit = 600 Pa: must be >= 1 MPa" in bad.messages(), bad.messages()
     bad.free()
+
+
+@pytest.mark.parametrize("path", WIRED, ids=[p.stem for p in WIRED])
+def test_a_wire_that_starts_above_sigma_limit_is_warned_about_at_initialization(path):
+    """No step sees the excursion begin, so fmi2ExitInitializationMode says it (fmi2Warning)."""
+    start = {"sigma_limit": 50e6} if "Plant" in path.stem else {"sigma_limit": 300e6, "x_tendon": -0.002}
+    inst = Fmu.get(path).instance()
+    inst.s.setupExperiment(startTime=0.0)
+    inst.s.enterInitializationMode()
+    inst.set(**start)
+    assert inst.raw("fmi2ExitInitializationMode") == WARNING
+    msg = inst.messages()
+    assert "the wire starts above sigma_limit" in msg, msg
+    assert inst.get("over_stress") and inst.get("sigma") > start["sigma_limit"]
+    status, w = step(inst, 0.0)  # not said again while it lasts
+    assert not [m for _, m in w if "sigma_limit" in m], w
+    inst.free()
+    ok = Fmu.get(path).instance()
+    ok.s.setupExperiment(startTime=0.0)
+    ok.s.enterInitializationMode()
+    assert ok.raw("fmi2ExitInitializationMode") == OK  # the defaults start below it
+    assert not ok.get("over_stress")
+    ok.free()

@@ -672,10 +672,11 @@ impl Runner<'_> {
             }
             Op::Exit => {
                 let s = (api.exit_initialization_mode)(c);
-                // a tame parameter set must be accepted; after a wild value it may be
-                // refused (Error) or doubtful (Warning, e.g. the plant's n_sub = 1)
+                // a tame parameter set must be accepted (a model warning is a success, as
+                // in a step: tame inputs can start a wire above sigma_limit); after a wild
+                // value it may be refused (Error) or doubtful (Warning, e.g. n_sub = 1)
                 let allowed: &[c_int] = match (self.in_states(&[Init]), self.tainted) {
-                    (true, false) => &[OK],
+                    (true, false) => &[OK, WARNING],
                     (true, true) => &[OK, WARNING, ERROR],
                     _ => only_error,
                 };

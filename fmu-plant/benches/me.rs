@@ -60,6 +60,11 @@ fn benches(cr: &mut Criterion) {
     g.bench_function("CS right-hand side (Plant::rhs)", |b| {
         b.iter(|| m.plant.rhs(black_box(&x), black_box(&u)))
     });
+    // the row above lets the compiler hoist the parameters' part of the work out of the
+    // loop; an importer's call cannot, so the ratios compare with this one
+    g.bench_function("CS right-hand side, plant opaque", |b| {
+        b.iter(|| black_box(&m.plant).rhs(black_box(&x), black_box(&u)))
+    });
     unsafe {
         let c = me_instance();
         let mut dx = [0.0; 5];
@@ -68,6 +73,11 @@ fn benches(cr: &mut Criterion) {
                 let s = api::fmi2GetDerivatives(black_box(c), dx.as_mut_ptr(), 5);
                 black_box((s, dx))
             })
+        });
+        // the floor of any call: the handle, the busy flag (two compare-exchanges), the
+        // state machine
+        g.bench_function("fmi2SetTime (the cost of a call)", |b| {
+            b.iter(|| api::fmi2SetTime(black_box(c), black_box(0.0)))
         });
         let unknowns = [400u32, 401, 402, 403, 404];
         let knowns = [2u32, 0, 1, 3, 300];

@@ -544,13 +544,19 @@ impl Model for SmaFingerPlant {
     }
 
     fn warning(&self) -> Option<String> {
-        (self.plant.p.n_sub < 2).then(|| {
+        let n_sub = (self.plant.p.n_sub < 2).then(|| {
             format!(
                 "n_sub = {}: below the hard minimum 2 of docs/model-reference.md 1.7; one RK4 step per 5 ms exceeds the \
                  stability limit of the -720 1/s damper mode and diverges",
                 self.plant.p.n_sub
             )
-        })
+        });
+        let stress =
+            sma_physics::wire::stress_at_start(self.sigma(), self.plant.p.wire.sigma_limit);
+        match (n_sub, stress) {
+            (Some(a), Some(b)) => Some(format!("{a}; {b}")),
+            (a, b) => a.or(b),
+        }
     }
 
     fn started(&mut self) {

@@ -470,6 +470,10 @@ impl Model for SmaWireActuator {
         }
     }
 
+    fn warning(&self) -> Option<String> {
+        sma_physics::wire::stress_at_start(self.sigma(), self.wire.p.sigma_limit)
+    }
+
     fn check_step_size(&self, h: f64) -> Result<(), String> {
         sma_physics::wire::check_step_size(h, self.n_sub)
     }

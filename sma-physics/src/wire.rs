@@ -170,6 +170,18 @@ pub const OVER_TEMPERATURE: &str = "wire temperature above T_limit (T_wire, degC
 /// The over-stress warning; its value is the stress in MPa.
 pub const OVER_STRESS: &str = "wire stress above sigma_limit (sigma, MPa)";
 
+/// A wire that starts above sigma_limit (a low limit, or a tendon that starts stretched):
+/// the excursion has not begun inside a step, so it is said at fmi2ExitInitializationMode.
+pub fn stress_at_start(sigma: f64, sigma_limit: f64) -> Option<String> {
+    (sigma > sigma_limit).then(|| {
+        format!(
+            "the wire starts above sigma_limit: sigma = {} MPa > sigma_limit = {} MPa (over_stress is true)",
+            sigma / 1e6,
+            sigma_limit / 1e6
+        )
+    })
+}
+
 impl WireParams {
     pub fn derive(&self) -> WireDerived {
         let area = PI * self.d * self.d / 4.0;

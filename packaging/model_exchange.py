@@ -133,10 +133,10 @@ def me_case(plant, case, **kw):
     return me_plant(plant, stop, inp, **kw)
 
 
-def cs_plant(plant, inp, stop, n_sub, output=PLANT_OUT):
+def cs_plant(plant, inp, stop, n_sub, output=PLANT_OUT, start_values=None):
     """The CS plant on the same table, 5 ms communication steps of n_sub RK4 substeps."""
     return simulate_fmu(str(plant), fmi_type="CoSimulation", stop_time=stop, output_interval=TS, input=inp,
-                        start_values={"n_sub": n_sub}, output=output)
+                        start_values={**(start_values or {}), "n_sub": n_sub}, output=output)
 
 
 def cs_runs(plant, case, n_subs=N_SUBS, output=PLANT_OUT):

@@ -34,7 +34,7 @@ from ctypes import byref, c_double, c_int, c_void_p
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
+from fmpy import extract, read_model_description
 from fmpy.fmi2 import (
     FMU2Model,
     fmi2CallbackAllocateMemoryTYPE,
@@ -440,11 +440,6 @@ def drive_direct():
     return inp
 
 
-def simulate_fmu_cs(inp, start_values, n_sub, output):
-    return simulate_fmu(str(PLANT), fmi_type="CoSimulation", stop_time=float(inp["time"][-1]), output_interval=TS,
-                        input=inp, start_values={**start_values, "n_sub": n_sub}, output=output)
-
-
 def phase_arguments(row, sv):
     """(xA, xM) of §1.5 at a result row, with the plant's parameters and the start values sv."""
     p = {v.name: float(v.start) for v in Fmu.get(PLANT).md.modelVariables
@@ -486,7 +481,7 @@ def test_a_direct_branch_change_is_located_where_the_bands_overlap():
     samples = np.round(np.arange(0.1, DIRECT_STOP + 1e-9, 0.1), 10)
     err = {}
     for n in (5, 50, 200):
-        cs = simulate_fmu_cs(inp, DIRECT, n, out)
+        cs = mx.cs_plant(PLANT, inp, DIRECT_STOP, n, out, start_values=DIRECT)
         err[n] = (max_dtheta(cs, res, samples),
                   max(abs(float(row_at(cs, s)["R_m"]) - float(row_at(res, s)["R_m"])) for s in samples))
         ch = np.flatnonzero(np.diff(cs["branch"]) != 0) + 1

@@ -2,7 +2,7 @@
 //! in plain Rust. Every quantity here is in degrees (deg, deg/s, deg/s², deg/s³):
 //! the fractional powers make the law unit-dependent (§2.1).
 
-use sma_physics::math;
+use sma_physics::{math, wire};
 
 /// Controller kind (Integer parameter `kind`).
 pub const KIND_ANFTSMC: i32 = 0;
@@ -27,18 +27,14 @@ pub const BETA_MAX: f64 = 10.0;
 /// in one call.
 pub const MAX_SAMPLES_PER_CALL: u64 = 10_000_000;
 
-/// The wire the guard protects by default: the plant's Flexinol 0.1 mm (sma-physics
-/// `wire_variables!`): diameter m and density kg/m³, from which the defaults of `Ac` and
-/// `m_wire` are computed with the operations of `WireParams::derive` (the plant's bits).
-pub const GUARD_D: f64 = 1.0e-4;
-pub const GUARD_RHO: f64 = 6450.0;
-/// Ac = π·d, the plant's surface per length.
-pub const GUARD_AC: f64 = std::f64::consts::PI * GUARD_D;
-/// m_wire = ρ·(π·d²/4), the plant's mass per length.
-pub const GUARD_M_WIRE: f64 = GUARD_RHO * (std::f64::consts::PI * GUARD_D * GUARD_D / 4.0);
-/// The lowest ambient temperature accepted (−100 °C, as `fmi2::md::units::T_MIN_K`, which
-/// a test checks): below it the value is a Celsius temperature typed as kelvin.
-pub const TA_MIN_K: f64 = 173.15;
+/// The wire the guard protects by default is the plant's (sma-physics' wire defaults, with
+/// the expressions of `WireParams::derive`, so the plant's bits): Ac = π·d ...
+pub const GUARD_AC: f64 = wire::surface_per_length(wire::defaults::D);
+/// ... and m_wire = ρ·(π·d²/4).
+pub const GUARD_M_WIRE: f64 = wire::defaults::RHO * wire::cross_section(wire::defaults::D);
+/// The lowest ambient temperature accepted (−100 °C, the temperatures' `min`): below it the
+/// value is a Celsius temperature typed as kelvin.
+pub const TA_MIN_K: f64 = fmi2::md::units::T_MIN_K;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gains {
@@ -156,6 +152,13 @@ impl Gains {
             ("K", g.k_esmc),
             ("u_min", g.u_min),
             ("u_max", g.u_max),
+            // the thermal guard's heat balance (T_guard, which may be +INF, has its own rule)
+            ("Rc", g.rc),
+            ("h", g.h),
+            ("Ac", g.ac),
+            ("m_wire", g.m_wire),
+            ("cp", g.cp),
+            ("Ta", g.ta),
         ];
         for (n, v) in reals {
             if !v.is_finite() {
@@ -166,7 +169,7 @@ impl Gains {
             // initialization refuse (a non-finite u_raw).
             if v.abs() > MAX_MAGNITUDE {
                 return Err(format!(
-                    "{n} = {v}: magnitude above {MAX_MAGNITUDE:e} (the law would overflow)"
+                    "{n} = {v}: magnitude above {MAX_MAGNITUDE:e} (a term of the law or of the guard's heat balance would overflow)"
                 ));
             }
         }
@@ -189,7 +192,7 @@ impl Gains {
             ));
         }
         // §2.10: every gain is > 0 except these, which have rules of their own below.
-        const OWN_RULES: [&str; 7] = [
+        const OWN_RULES: [&str; 8] = [
             "vgeso_omega",
             "beta1",
             "beta2",
@@ -197,6 +200,7 @@ impl Gains {
             "psi",
             "u_min",
             "u_max",
+            "Ta",
         ];
         let positive = reals.iter().filter(|(n, _)| !OWN_RULES.contains(n));
         for &(n, v) in positive {
@@ -240,31 +244,10 @@ impl Gains {
         g.validate_guard()
     }
 
-    /// The thermal guard's rules (§2.12).
+    /// The thermal guard's own rules (§2.12; finiteness, magnitude and Rc, h, Ac, m_wire,
+    /// cp > 0 are checked with every gain).
     fn validate_guard(&self) -> Result<(), String> {
         let g = self;
-        let wire = [
-            ("Rc", g.rc),
-            ("h", g.h),
-            ("Ac", g.ac),
-            ("m_wire", g.m_wire),
-            ("cp", g.cp),
-        ];
-        for (n, v) in wire.into_iter().chain([("Ta", g.ta)]) {
-            if !v.is_finite() {
-                return Err(format!("{n} = {v}: every parameter must be finite"));
-            }
-            if v.abs() > MAX_MAGNITUDE {
-                return Err(format!(
-                    "{n} = {v}: magnitude above {MAX_MAGNITUDE:e} (the heat balance would overflow)"
-                ));
-            }
-        }
-        for (n, v) in wire {
-            if v <= 0.0 {
-                return Err(format!("{n} = {v}: must be > 0"));
-            }
-        }
         if g.ta < TA_MIN_K {
             return Err(format!(
                 "Ta = {} K: below {TA_MIN_K} K, this looks like degC given as K (Ta is in K: \

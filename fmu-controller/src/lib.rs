@@ -11,6 +11,7 @@ pub mod law;
 use fmi2::md::*;
 use fmi2::{bool_ro, bool_rw, int_rw, real_ro, real_rw, Events, Model, StateVisitor, Var};
 use law::{Controller, Gains, RefTuple};
+use sma_physics::wire;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AnftsmcController {
@@ -314,11 +315,11 @@ pub static VARIABLES: &[Var<AnftsmcController>] = &[
         real_rw!(c.g.t_guard),
     ),
     Var::new(
-        VarMeta::real(135, "Rc", "Thermal guard: wire resistance per length [paper] as the plant's Rc").parameter(126.0).unit("Ohm/m"),
+        VarMeta::real(135, "Rc", "Thermal guard: wire resistance per length [paper] as the plant's Rc").parameter(wire::defaults::RC).unit("Ohm/m"),
         real_rw!(c.g.rc),
     ),
     Var::new(
-        VarMeta::real(136, "h", "Thermal guard: convection coefficient [lit] as the plant's h").parameter(150.0).unit("W/(m2.K)"),
+        VarMeta::real(136, "h", "Thermal guard: convection coefficient [lit] as the plant's h").parameter(wire::defaults::H).unit("W/(m2.K)"),
         real_rw!(c.g.h),
     ),
     Var::new(
@@ -336,12 +337,12 @@ pub static VARIABLES: &[Var<AnftsmcController>] = &[
         real_rw!(c.g.m_wire),
     ),
     Var::new(
-        VarMeta::real(139, "cp", "Thermal guard: specific heat [lit] as the plant's cp").parameter(837.0).unit("J/(kg.K)"),
+        VarMeta::real(139, "cp", "Thermal guard: specific heat [lit] as the plant's cp").parameter(wire::defaults::CP).unit("J/(kg.K)"),
         real_rw!(c.g.cp),
     ),
     Var::new(
         VarMeta::real(140, "Ta", "Thermal guard: ambient temperature [paper] 24 degC, as the plant's Ta")
-            .parameter(24.0 + sma_physics::ZERO_CELSIUS)
+            .parameter(wire::defaults::TA_C + sma_physics::ZERO_CELSIUS)
             .min(fmi2::md::units::T_MIN_K)
             .units("K", "degC"),
         real_rw!(c.g.ta),

@@ -61,7 +61,18 @@ fn defaults_are_the_plants_wire() {
     .derive();
     assert_eq!(g.ac.to_bits(), plant.surface.to_bits());
     assert_eq!(g.m_wire.to_bits(), plant.mass.to_bits());
-    assert_eq!(TA_MIN_K, fmi2::md::units::T_MIN_K);
+    // the kelvin plausibility floor of Ta is the temperatures' `min` in the XML
+    let at = |ta: f64| {
+        Gains {
+            ta,
+            ..Gains::default()
+        }
+        .validate()
+    };
+    assert!(at(fmi2::md::units::T_MIN_K).is_ok());
+    assert!(at(fmi2::md::units::T_MIN_K - 1e-9)
+        .unwrap_err()
+        .contains("looks like degC given as K"));
 }
 
 /// Test 1: T̂ over a sequence of held currents against RK4 of the heat balance (100 substeps a

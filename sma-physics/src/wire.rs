@@ -39,6 +39,33 @@ pub struct WireParams {
     pub sigma_limit: f64,
 }
 
+/// Defaults of the wire's table (`wire_variables!`) that another model reuses: the
+/// controller's thermal guard protects this wire with its heat balance.
+pub mod defaults {
+    /// Diameter, m [paper] 0.1 mm Flexinol.
+    pub const D: f64 = 1.0e-4;
+    /// Density, kg/m³ [lit].
+    pub const RHO: f64 = 6450.0;
+    /// Resistance per length, Ω/m [paper].
+    pub const RC: f64 = 126.0;
+    /// Specific heat, J/(kg·K) [lit].
+    pub const CP: f64 = 837.0;
+    /// Convection coefficient, W/(m²·K) [lit].
+    pub const H: f64 = 150.0;
+    /// Ambient temperature, degC [paper].
+    pub const TA_C: f64 = 24.0;
+}
+
+/// Cross-section π d²/4 of a wire of diameter d (`WireParams::derive`, the one expression).
+pub const fn cross_section(d: f64) -> f64 {
+    PI * d * d / 4.0
+}
+
+/// Surface per length π d.
+pub const fn surface_per_length(d: f64) -> f64 {
+    PI * d
+}
+
 /// T_limit's default [chosen]: well above Af, where Flexinol's datasheet warns of
 /// degradation of the shape memory.
 pub const T_LIMIT_C: f64 = 150.0;
@@ -184,9 +211,9 @@ pub fn stress_at_start(sigma: f64, sigma_limit: f64) -> Option<String> {
 
 impl WireParams {
     pub fn derive(&self) -> WireDerived {
-        let area = PI * self.d * self.d / 4.0;
+        let area = cross_section(self.d);
         let mass = self.rho * area;
-        let surface = PI * self.d;
+        let surface = surface_per_length(self.d);
         WireDerived {
             area,
             mass,
@@ -727,23 +754,23 @@ macro_rules! wire_variables {
                 .units("K", "degC")
         }
         [
-            Var::new(p(100, "d", "Wire diameter [paper] 0.1 mm Flexinol", 1.0e-4, "m"), real_rw!($($path)+.d)),
+            Var::new(p(100, "d", "Wire diameter [paper] 0.1 mm Flexinol", $crate::wire::defaults::D, "m"), real_rw!($($path)+.d)),
             Var::new(p(101, "L0", "Wire length [paper]", 0.340, "m"), real_rw!($($path)+.l0)),
-            Var::new(p(102, "Rc", "Wire resistance per length [paper]", 126.0, "Ohm/m"), real_rw!($($path)+.rc)),
-            Var::new(p(103, "rho", "NiTi density [lit] Flexinol", 6450.0, "kg/m3"), real_rw!($($path)+.rho)),
+            Var::new(p(102, "Rc", "Wire resistance per length [paper]", $crate::wire::defaults::RC, "Ohm/m"), real_rw!($($path)+.rc)),
+            Var::new(p(103, "rho", "NiTi density [lit] Flexinol", $crate::wire::defaults::RHO, "kg/m3"), real_rw!($($path)+.rho)),
             Var::new(
                 p(104, "i_max", "Current driver limit; the current input is clipped to [0, i_max] [paper]", 0.4, "A"),
                 real_rw!($($path)+.i_max),
             ),
             Var::new(
-                p(105, "cp", "Specific heat [lit] Flexinol 0.2 cal/(g.K); the paper's 109.57 is not used (docs/model-reference.md)", 837.0, "J/(kg.K)"),
+                p(105, "cp", "Specific heat [lit] Flexinol 0.2 cal/(g.K); the paper's 109.57 is not used (docs/model-reference.md)", $crate::wire::defaults::CP, "J/(kg.K)"),
                 real_rw!($($path)+.cp),
             ),
             Var::new(
-                p(106, "h", "Convection coefficient [lit] Elahinia; the paper's 16.45 is not used (docs/model-reference.md)", 150.0, "W/(m2.K)"),
+                p(106, "h", "Convection coefficient [lit] Elahinia; the paper's 16.45 is not used (docs/model-reference.md)", $crate::wire::defaults::H, "W/(m2.K)"),
                 real_rw!($($path)+.h),
             ),
-            Var::new(pk(107, "Ta", "Ambient temperature [paper] 24 degC", 24.0), real_rw!($($path)+.ta)),
+            Var::new(pk(107, "Ta", "Ambient temperature [paper] 24 degC", $crate::wire::defaults::TA_C), real_rw!($($path)+.ta)),
             Var::new(pk(108, "Ms", "Martensite start temperature [paper] 62.26 degC", 62.26), real_rw!($($path)+.ms)),
             Var::new(pk(109, "Mf", "Martensite finish temperature [paper] 35.86 degC", 35.86), real_rw!($($path)+.mf)),
             Var::new(pk(110, "As", "Austenite start temperature [paper] 72.58 degC", 72.58), real_rw!($($path)+.a_s)),

@@ -11,7 +11,7 @@ pub mod law;
 use fmi2::md::*;
 use fmi2::{bool_ro, bool_rw, int_rw, real_ro, real_rw, Events, Model, StateVisitor, Var};
 use law::{Controller, Gains, RefTuple};
-use sma_physics::wire;
+use sma_physics::{controller_defaults, wire};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AnftsmcController {
@@ -264,12 +264,12 @@ pub static VARIABLES: &[Var<AnftsmcController>] = &[
     Var::new(gain(113, "alpha4", "Observer gain alpha4 [paper]", 1.0), real_rw!(c.g.alpha[3])),
     Var::new(gain(114, "vgeso_omega", "VGESO speed factor omega [paper]; gain in [1, exp(omega)]", 0.4), real_rw!(c.g.omega)),
     Var::new(
-        VarMeta::real(115, "eps_a", "Observer bandwidth parameter epsilon_a [paper] 0.1 deg").tunable(0.1).unit("deg"),
+        VarMeta::real(115, "eps_a", "Observer bandwidth parameter epsilon_a [paper] 0.1 deg").tunable(controller_defaults::EPS_A).unit("deg"),
         real_rw!(c.g.eps_a),
     ),
     Var::new(
         VarMeta::real(116, "g_hat", "Nominal input gain (ADRC b0) [chosen] 4000 deg/s3/A, docs/model-reference.md 2.2")
-            .tunable(4000.0)
+            .tunable(controller_defaults::G_HAT)
             .unit("deg/(s3.A)"),
         real_rw!(c.g.g_hat),
     ),
@@ -293,7 +293,7 @@ pub static VARIABLES: &[Var<AnftsmcController>] = &[
         real_rw!(c.g.ea_min),
     ),
     Var::new(
-        VarMeta::real(130, "omega_r", "Pre-filter bandwidth omega_r [chosen] 1 rad/s").tunable(1.0).unit("1/s"),
+        VarMeta::real(130, "omega_r", "Pre-filter bandwidth omega_r [chosen] 1 rad/s").tunable(controller_defaults::OMEGA_R).unit("1/s"),
         real_rw!(c.g.omega_r),
     ),
     Var::new(gain(131, "K", "ESMC switching gain K [chosen]", 0.3), real_rw!(c.g.k_esmc)),

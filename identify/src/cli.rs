@@ -6,6 +6,7 @@ use std::path::Path;
 
 use crate::calibrate::{self, Setup};
 use crate::data::{Checks, Recording};
+use crate::first_guess;
 use crate::nominal::{self, Options};
 use crate::plant::Plant;
 use crate::plot::{self, Curve, Panel};
@@ -62,12 +63,31 @@ pub fn identify_with(
     reading: &Reading,
 ) -> Result<String, String> {
     let rec = Recording::load(csv, &checks(&Plant::new(), reading)?)?;
-    let m = nominal::identify(&rec, &Options { lambda, discard })?;
+    let opt = Options { lambda, discard };
+    let m = nominal::identify(&rec, &opt)?;
     mkdir(out_dir)?;
     let mut json = serde_json::to_value(&m).map_err(|e| e.to_string())?;
     json["model"] = "d3theta/dt3 = a0 + a1*theta + a2*dtheta/dt + a3*d2theta/dt2 + g_hat*u, theta in deg, u in A".into();
     json["source"] = csv.display().to_string().into();
     json["reading_notes"] = rec.notes.clone().into();
+    // the controller's starting set for `smafmu tune` (docs/tuning.md)
+    let guess = first_guess::first_guess(&m, &opt);
+    let guess_file = out_dir.join("first_guess.ssv");
+    match &guess {
+        Ok(g) => {
+            json["first_guess"] = serde_json::to_value(g).map_err(|e| e.to_string())?;
+            write(&guess_file, &first_guess::to_ssv(g, "first_guess"))?;
+        }
+        Err(e) => {
+            json["first_guess"] = serde_json::Value::Null;
+            json["first_guess_refused"] = e.clone().into();
+            // a set from an earlier identification must not pass for this one's
+            if guess_file.exists() {
+                std::fs::remove_file(&guess_file)
+                    .map_err(|e| format!("{}: {e}", guess_file.display()))?;
+            }
+        }
+    }
     let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n";
     write(&out_dir.join("nominal_model.json"), &text)?;
     let err: Vec<f64> = m
@@ -138,6 +158,20 @@ pub fn identify_with(
     );
     for w in &m.warnings {
         let _ = writeln!(s, "  WARNING: {w}");
+    }
+    match &guess {
+        Ok(g) => {
+            let _ = writeln!(
+                s,
+                "  first guess for the controller (gain x{:.4}, speed x{:.4} the project's finger): \
+                 g_hat = {:.6}  omega_r = {:.6}  eps_a = {:.6}",
+                g.gain_ratio, g.speed_ratio, g.g_hat, g.omega_r, g.eps_a
+            );
+            let _ = writeln!(s, "  wrote {}", guess_file.display());
+        }
+        Err(e) => {
+            let _ = writeln!(s, "  WARNING: {e}");
+        }
     }
     let _ = write!(
         s,

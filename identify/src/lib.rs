@@ -11,6 +11,7 @@
 pub mod calibrate;
 pub mod cli;
 pub mod data;
+pub mod first_guess;
 pub mod lm;
 pub mod nominal;
 pub mod plant;

@@ -18,6 +18,18 @@ pub const POSTURE_NAMES: [&str; 6] = [
     "precision grip",
 ];
 
+/// The controller's defaults that another crate derives values from: the
+/// identification's first guess scales them (identify/src/first_guess.rs). The
+/// controller's variable table takes its start values from here.
+pub mod controller_defaults {
+    /// ĝ, deg/(s³·A) (the model reference §2.2)
+    pub const G_HAT: f64 = 4000.0;
+    /// ω_r, rad/s (§2.4)
+    pub const OMEGA_R: f64 = 1.0;
+    /// εa, deg (§2.3)
+    pub const EPS_A: f64 = 0.1;
+}
+
 pub mod math;
 pub mod pow;
 pub mod wire;

@@ -155,6 +155,16 @@ enum Cmd {
         #[arg(long, default_value_t = 0)]
         bootstrap: usize,
     },
+    /// Tune the controller's parameters on your own system (docs/tuning.md): runs the
+    /// Python package's tuner, `python -m smafmu.tune SPEC [OPTIONS]`, with $SMAFMU_PYTHON
+    /// (default: the active virtual environment's python, else python3).
+    #[command(disable_help_flag = true)]
+    Tune {
+        /// The tuning spec and the tuner's options (--workers N, --scheduler URL, --out DIR,
+        /// --dist DIR, --fresh, --no-progress; --help lists them).
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true, required = true)]
+        args: Vec<String>,
+    },
     /// A long random closed loop (default 1 simulated hour): NaN, time, memory, digest.
     Soak {
         #[arg(long, default_value = "dist")]
@@ -194,6 +204,60 @@ fn positive_rate(s: &str) -> Result<f64, String> {
 /// A duration that may be zero (seconds left out).
 fn non_negative_seconds(s: &str) -> Result<f64, String> {
     number(s, "s", "must be", true)
+}
+
+/// `smafmu tune`: the tuner is Python (it stands on the sweep engine and Dask), so this
+/// runs it and passes its exit status on.
+fn tune(args: &[String]) -> ExitCode {
+    let python = std::env::var_os("SMAFMU_PYTHON")
+        .map(PathBuf::from)
+        .or_else(|| {
+            std::env::var_os("VIRTUAL_ENV").map(|v| {
+                let bin = if cfg!(windows) {
+                    "Scripts/python.exe"
+                } else {
+                    "bin/python"
+                };
+                PathBuf::from(v).join(bin)
+            })
+        })
+        .unwrap_or_else(|| PathBuf::from("python3"));
+    let hint = "install the Python package smafmu (bash python/tune.sh does, into .venv; \
+                docs/tuning.md), or set SMAFMU_PYTHON to a python that has it";
+    let can_import = std::process::Command::new(&python)
+        .args(["-c", "import smafmu.tune"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status();
+    match can_import {
+        Ok(s) if s.success() => {}
+        Ok(_) => {
+            eprintln!(
+                "smafmu tune: {} cannot import smafmu.tune: {hint}",
+                python.display()
+            );
+            return ExitCode::FAILURE;
+        }
+        Err(e) => {
+            eprintln!("smafmu tune: cannot run {}: {e}: {hint}", python.display());
+            return ExitCode::FAILURE;
+        }
+    }
+    match std::process::Command::new(&python)
+        .args(["-m", "smafmu.tune"])
+        .args(args)
+        .status()
+    {
+        Ok(s) => match s.code() {
+            Some(c) => ExitCode::from(u8::try_from(c).unwrap_or(1)),
+            // killed by a signal (Ctrl-C reaches the whole group): as the tuner would say
+            None => ExitCode::from(130),
+        },
+        Err(e) => {
+            eprintln!("smafmu tune: cannot run {}: {e}", python.display());
+            ExitCode::FAILURE
+        }
+    }
 }
 
 /// "1 experiment file", "2 experiment files".
@@ -532,6 +596,7 @@ fn main() -> ExitCode {
             println!("{s}");
             Ok(())
         })(),
+        Cmd::Tune { args } => return tune(&args),
         Cmd::Soak {
             dist,
             seconds,

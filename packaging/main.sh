@@ -3,7 +3,8 @@
 # then co-simulate the paper's experiments through them and write results/ (CSVs, PNG
 # plots, REPORT.md), then the plant as Model Exchange against its reference solution
 # (results/model_exchange, a section of results/REPORT.md), then the grasp study, Exp. f
-# (results/exp_f, on Dask, linked from results/REPORT.md). Every .fmu carries linux64
+# (results/exp_f, on Dask, linked from results/REPORT.md), then the controller tuned for the
+# heavy finger (results/heavy_finger, smafmu tune). Every .fmu carries linux64
 # (glibc 2.17), win64 and darwin64 binaries; the tools for those come from
 # packaging/setup-cross.sh (Debian packages, rustup targets, the ziglang wheel,
 # cargo-zigbuild). `--host-only`: only this machine's platform, no set-up (the only
@@ -32,3 +33,5 @@ echo "==> Model Exchange: the plant in FMPy's CVode against the reference soluti
 "$PYTHON" packaging/model_exchange.py --dist dist --out results
 echo "==> Exp. f, the grasp study (50 trials, both controllers, Dask LocalCluster)"
 bash python/sweep.sh packaging/sweeps/exp_f.toml --trials 50 --out results/exp_f --fresh --no-progress
+echo "==> the heavy finger: both controllers tuned for another hand (results/heavy_finger, Dask LocalCluster)"
+bash python/tune.sh packaging/tuning/heavy_finger.toml --out results/heavy_finger --fresh --no-progress

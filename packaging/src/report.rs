@@ -261,7 +261,11 @@ pub fn index(out: &Path, sets: &[&str]) -> Result<(), String> {
         "\nParameter studies, written by `python -m smafmu.sweep` (docs/parameter-studies.md). \
          `bash packaging/main.sh` runs Exp. f after the sets above; the link is dead when only \
          `smafmu all` or `smafmu run` ran:\n\n\
-         - [exp_f: the grasp study, 50 trials, both controllers](exp_f/REPORT.md)\n",
+         - [exp_f: the grasp study, 50 trials, both controllers](exp_f/REPORT.md)\n\n\
+         Tuning, written by `smafmu tune` (docs/tuning.md), which `bash packaging/main.sh` runs \
+         last:\n\n\
+         - [heavy_finger: both controllers tuned for a finger 800x heavier, defaults against \
+         tuned](heavy_finger/REPORT.md)\n",
     );
     s.push('\n');
     let path = out.join("REPORT.md");

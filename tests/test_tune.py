@@ -15,6 +15,7 @@
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -163,7 +164,7 @@ def test_a_refused_candidate_is_recorded_with_the_fmus_message(tmp_path):
     csv = (out / "candidates.csv").read_text()
     assert ",failed," in csv and "beta3" in csv
     assert res.feasible("ANFTSMC") and res.tuned["ANFTSMC"]["beta3"] in (1.3, 1.4)
-    assert "refused by an FMU" in (out / "REPORT.md").read_text()
+    assert "refused (by an FMU or the master" in (out / "REPORT.md").read_text()
 
 
 def test_no_feasible_candidate_recommends_nothing(tmp_path):
@@ -192,6 +193,12 @@ def test_smafmu_tune_runs_the_tuner(tmp_path):
                        capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr
     assert "ANFTSMC: J" in r.stdout and (tmp_path / "o" / "tuned.ssv").exists()
+    # from the project's root with no virtual environment active: its own .venv
+    bare = {k: v for k, v in os.environ.items() if k not in ("SMAFMU_PYTHON", "VIRTUAL_ENV")}
+    r = subprocess.run([str(SMAFMU), "tune", str(spec), "--workers", "0", "--out", str(tmp_path / "o2"), "--no-progress"],
+                       capture_output=True, text=True, env=bare, cwd=ROOT, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "o2" / "tuned.ssv").read_bytes() == (tmp_path / "o" / "tuned.ssv").read_bytes()
     env["SMAFMU_PYTHON"] = "/nonexistent/python"
     r = subprocess.run([str(SMAFMU), "tune", str(spec)], capture_output=True, text=True, env=env)
     assert r.returncode == 1 and "cannot run /nonexistent/python" in r.stderr and "SMAFMU_PYTHON" in r.stderr
@@ -272,12 +279,18 @@ def test_the_heavy_finger_defaults_fail_and_the_tuned_sets_meet_the_target(tmp_p
 def test_the_tuner_finds_the_papers_choices_again_or_a_lower_cost(tmp_path):
     res = tune.run(PAPER, out=tmp_path / "paper", workers=2, progress=False)
     chosen = {"etheta_source": 0, "g_hat": 4000.0, "omega_r": 1.0, "ea_min": 1.0, "sat_reading": 0, "psi": 2.0, "s_delta": 0.1}
-    for c, own in (("ANFTSMC", {}), ("ESMC", {"K": 0.3})):
-        ref = {k: v for k, v in {**chosen, **own}.items() if k in res.tuned[c]}
-        cost = res.judged[res.after[c]["id"]][0]
-        start_cost = res.judged[res.before[c]["id"]][0]
-        # the §2.11 configuration again, or a cost below it
-        assert res.tuned[c] == ref or cost < start_cost, (c, res.tuned[c], cost, start_cost)
+    cost = {c: (res.judged[res.before[c]["id"]][0], res.judged[res.after[c]["id"]][0]) for c in ("ANFTSMC", "ESMC")}
+    # ANFTSMC: the §2.11 choices are coordinate-wise optimal under the §2.11 cost, found again
+    assert res.tuned["ANFTSMC"] == chosen, res.tuned["ANFTSMC"]
+    assert cost["ANFTSMC"][1] == cost["ANFTSMC"][0]
+    # ESMC: the shared choices held; its own K either 0.3 again or one of a lower J(ESMC),
+    # which the report shows (README: K = 0.1, 9.69 against 10.08)
+    esmc = res.tuned["ESMC"]
+    assert {k: esmc[k] for k in chosen if k in esmc} == {k: v for k, v in chosen.items() if k in esmc}
+    assert esmc["K"] == 0.3 or cost["ESMC"][1] < cost["ESMC"][0]
+    summary = json.loads((tmp_path / "paper" / "result.json").read_text())["controllers"]["ESMC"]
+    assert summary["tuned"]["K"] == esmc["K"] and summary["cost_after"] == cost["ESMC"][1]
+    print("ESMC K", esmc["K"], "J", cost["ESMC"])
 
 
 def test_the_first_guess_of_the_projects_own_identification_run_is_the_defaults_and_runs(tmp_path):
@@ -333,3 +346,40 @@ def test_a_refused_identification_writes_no_first_guess(tmp_path):
     assert "WARNING: the identified input gain" in p.stdout and "no first guess" in p.stdout
     assert not (out / "first_guess.ssv").exists()
     assert json.loads((out / "nominal_model.json").read_text())["first_guess"] is None
+
+
+def test_flags_are_recorded_only_in_the_systems_that_have_them(tmp_path):
+    # a second experiment on the controller alone (a single FMU, its component named after
+    # the file): it has no over_temperature or over_stress, and its runs must still count
+    fmu = tmp_path / "controller.fmu"
+    shutil.copy(DIST / "AnftsmcController.fmu", fmu)
+    exp = tmp_path / "open.toml"
+    exp.write_text(f"""
+id = "open"
+title = "the controller alone"
+system = "{fmu}"
+duration = "2 s"
+controllers = ["ANFTSMC"]
+
+[[stimulus]]
+target = "controller.theta_ref"
+unit = "deg"
+constant = 10
+
+[[metric]]
+name = "largest current"
+kind = "max"
+signal = "controller.current"
+""")
+    spec = small_spec(tmp_path, '[[term]]\nmetric = "largest current"\nref = 1.0\n')
+    spec.write_text(spec.read_text().replace(f'experiments = ["{EXP_B}"]', f'experiments = ["{EXP_B}", "{exp}"]'))
+    prep = tune.prepare(tune.load(spec))
+    assert prep.flags_per_exp == (("*.over_temperature", "*.over_stress"), ())
+    res = tune.run(spec, out=tmp_path / "out", workers=0, progress=False, report=False)
+    assert res.feasible("ANFTSMC")
+    assert all(not r["messages"] for r in tune.read_candidates(tmp_path / "out"))
+    # a flag the spec names itself that matches nothing is refused (a typo would switch the
+    # wire's protection off)
+    spec.write_text('flags = ["*.over_temprature"]\n' + spec.read_text())
+    with pytest.raises(SpecError, match="'\\*.over_temprature' matches no Boolean output"):
+        tune.prepare(tune.load(spec))

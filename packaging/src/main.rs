@@ -157,11 +157,11 @@ enum Cmd {
     },
     /// Tune the controller's parameters on your own system (docs/tuning.md): runs the
     /// Python package's tuner, `python -m smafmu.tune SPEC [OPTIONS]`, with $SMAFMU_PYTHON
-    /// (default: the active virtual environment's python, else python3).
+    /// (default: the active virtual environment's python, else ./.venv's, else python3).
     #[command(disable_help_flag = true)]
     Tune {
         /// The tuning spec and the tuner's options (--workers N, --scheduler URL, --out DIR,
-        /// --dist DIR, --fresh, --no-progress; --help lists them).
+        /// --dist DIR, --start-from SSV, --fresh, --no-progress; --help lists them).
         #[arg(trailing_var_arg = true, allow_hyphen_values = true, required = true)]
         args: Vec<String>,
     },
@@ -206,21 +206,20 @@ fn non_negative_seconds(s: &str) -> Result<f64, String> {
     number(s, "s", "must be", true)
 }
 
+const VENV_PYTHON: &str = if cfg!(windows) {
+    "Scripts/python.exe"
+} else {
+    "bin/python"
+};
+
 /// `smafmu tune`: the tuner is Python (it stands on the sweep engine and Dask), so this
 /// runs it and passes its exit status on.
 fn tune(args: &[String]) -> ExitCode {
     let python = std::env::var_os("SMAFMU_PYTHON")
         .map(PathBuf::from)
-        .or_else(|| {
-            std::env::var_os("VIRTUAL_ENV").map(|v| {
-                let bin = if cfg!(windows) {
-                    "Scripts/python.exe"
-                } else {
-                    "bin/python"
-                };
-                PathBuf::from(v).join(bin)
-            })
-        })
+        .or_else(|| std::env::var_os("VIRTUAL_ENV").map(|v| PathBuf::from(v).join(VENV_PYTHON)))
+        // the project's own .venv (tests/venv.sh, packaging/main.sh) when run from its root
+        .or_else(|| Some(PathBuf::from(".venv").join(VENV_PYTHON)).filter(|p| p.is_file()))
         .unwrap_or_else(|| PathBuf::from("python3"));
     let hint = "install the Python package smafmu (bash python/tune.sh does, into .venv; \
                 docs/tuning.md), or set SMAFMU_PYTHON to a python that has it";

@@ -922,8 +922,10 @@ def _run_locked(
         elif todo:
             from distributed import as_completed
 
-            pf = client.scatter(p, broadcast=True)
-            bf = client.scatter(bundle, broadcast=True)
+            # in a list: a dict given to scatter is read as {key: value}, so the bundle's keys
+            # ("systems", ...) would name the data on the cluster, shared with any other run on
+            # the same client; hash=False: keys of this run's own
+            pf, bf = client.scatter([p, bundle], broadcast=True, hash=False)
             futures = [
                 client.submit(
                     run_chunk, pf, bf, a, b, key=f"smafmu-sweep-{p.key[:12]}-{_chunk_name(a, b)}", retries=1

@@ -2,8 +2,7 @@
 ``smafmu tune SPEC.toml``).
 
 A tuning spec (docs/tuning.md) names experiment files (``smafmu run``'s format; their
-systems may be any SSP or FMU: our plant, a user's mechanics with our actuator, a
-PythonFMU), the component whose parameters are tuned, the parameters with their ranges,
+systems may be any SSP or single FMU: our plant, a user's mechanics with our actuator), the component whose parameters are tuned, the parameters with their ranges,
 the cost J = sum of w_i * m_i / ref_i over the files' metric rows, the constraints, and the
 search: coordinate descent over a grid per parameter (the procedure by which the project
 fixed its own defaults) and CMA-ES (the ``cma`` package) over the Real parameters.
@@ -59,6 +58,14 @@ class TuneError(RuntimeError):
     """A tuning that could not run or finish (the candidates evaluated are kept)."""
 
 
+class TuneWarning(UserWarning):
+    """Something a tuning should be told about (a default flag that checks nothing)."""
+
+
+#: SmaFingerPlant's parameters (and input) the passive return limit reads.
+PASSIVE_NAMES = ("c", "r", "r_l", "F_l0", "k_s", "L_m", "g", "load_mass")
+
+
 # ---------------------------------------------------------------------------------------
 # The spec
 
@@ -76,6 +83,8 @@ class Param:
     type: str = "Real"
 
     def to_unit(self, v: float) -> float:
+        # a start outside the range (a gain that is off, 0 or inf) is taken at its nearest end
+        v = min(max(float(v), self.lo), self.hi)
         if self.scale == "log":
             return (math.log(v) - math.log(self.lo)) / (math.log(self.hi) - math.log(self.lo))
         return (v - self.lo) / (self.hi - self.lo)
@@ -141,6 +150,8 @@ class TuneSpec:
     plot_reference: str | None
     passive_return: dict[str, Any] | None
     text: str = field(repr=False, default="")
+    #: the spec names its own flags (a pattern matching nothing is then refused)
+    flags_given: bool = False
 
     def run_key(self) -> dict[str, Any]:
         """What a candidate's rows depend on besides its values and the files: changing the
@@ -258,8 +269,13 @@ def load(path: str | Path) -> TuneSpec:
     params = []
     seen = set()
     raw_params = d.get("parameter", [])
-    if not isinstance(raw_params, list) or not raw_params:
-        raise SpecError(f"{where}: at least one [[parameter]] is needed")
+    if not isinstance(raw_params, list) or not raw_params or not all(isinstance(x, dict) for x in raw_params):
+        raise SpecError(f"{where}: at least one [[parameter]] table is needed")
+    for key in ("term", "constraint"):
+        if key in d and not (isinstance(d[key], list) and all(isinstance(x, dict) for x in d[key])):
+            raise SpecError(f"{where}: {key}: tables, written [[{key}]]")
+    if "search" in d and not isinstance(d["search"], dict):
+        raise SpecError(f"{where}: search: a table, written [search]")
     for i, p in enumerate(raw_params):
         w = f"{where}: parameter {i + 1}"
         _only(p, PARAM_KEYS, w)
@@ -319,6 +335,8 @@ def load(path: str | Path) -> TuneSpec:
             raise SpecError(f"{w}: metric: a metric row's name")
         if "max" not in c and "min" not in c:
             raise SpecError(f"{w}: give max, min or both")
+        if "max" in c and "min" in c and _num(c["min"], f"{w}: min") > _num(c["max"], f"{w}: max"):
+            raise SpecError(f"{w}: min {c['min']} is above max {c['max']}: no value can hold")
         cons.append(
             Constraint(
                 c["metric"],
@@ -330,11 +348,15 @@ def load(path: str | Path) -> TuneSpec:
     flags = d.get("flags", list(DEFAULT_FLAGS))
     if not isinstance(flags, list) or not all(isinstance(f, str) for f in flags):
         raise SpecError(f"{where}: flags: a list of Boolean output patterns")
+    if "dist" in d and not isinstance(d["dist"], str):
+        raise SpecError(f"{where}: dist: a folder's path")
     s = d.get("search", {})
     _only(s, SEARCH_KEYS, f"{where}: search")
     methods = s.get("method", ["coordinate"])
     if isinstance(methods, str):
         methods = [methods]
+    if not isinstance(methods, list) or not methods:
+        raise SpecError(f"{where}: search.method: one or more of {', '.join(METHODS)} (an empty list searches nothing)")
     for m in methods:
         if m not in METHODS:
             raise SpecError(f"{where}: search.method {m!r}: one or more of {', '.join(METHODS)}")
@@ -350,6 +372,8 @@ def load(path: str | Path) -> TuneSpec:
         for a, b in steps:
             if not _num(a, f"{where}: passive_return.steps") > _num(b, f"{where}: passive_return.steps"):
                 raise SpecError(f"{where}: passive_return.steps [{a}, {b}]: a return is a down-step (from > to)")
+            if not (-90.0 < b and a < 90.0):
+                raise SpecError(f"{where}: passive_return.steps [{a}, {b}]: angles between -90 and 90 deg")
         pr = {"plant": str(pr.get("plant", "plant")), "steps": steps, "band": _num(pr.get("band", 0.02), f"{where}: passive_return.band", True)}
     dist = d.get("dist")
     return TuneSpec(
@@ -377,6 +401,7 @@ def load(path: str | Path) -> TuneSpec:
         plot_reference=d.get("plot_reference"),
         passive_return=pr,
         text=text,
+        flags_given="flags" in d,
     )
 
 
@@ -444,6 +469,8 @@ class Prepared:
     constraints: tuple[Constraint, ...] = ()
     #: the tuned component's variables' types (Real, Integer, Boolean)
     var_types: dict[str, str] = field(default_factory=dict)
+    #: the flag patterns each experiment's system has
+    flags_per_exp: tuple[tuple[str, ...], ...] = ()
 
 
 def _resolve(what: str, metric: str, experiment: str | None, ids: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
@@ -480,7 +507,12 @@ def prepare(spec: TuneSpec, dist: str | Path | None = None) -> Prepared:
         success=None,
         compare=None,
     )
-    p, bundle = _sweep.plan(sspec, dist)
+    try:
+        p, bundle = _sweep.plan(sspec, dist)
+    except SpecError as e:
+        # the sweep names its placeholders "vary": say what the tuning spec calls them
+        msg = re.sub(r'vary "start ([^"]+)": target', r'start value "\1": variable', str(e))
+        raise SpecError(re.sub(r'vary "([^"]+)": target', r'parameter "\1": variable', msg)) from None
     ids = p.exp_ids
     rows: list[list[str]] = [[] for _ in ids]
     for _, i, name, _ in p.metrics:
@@ -501,7 +533,9 @@ def prepare(spec: TuneSpec, dist: str | Path | None = None) -> Prepared:
         types = {c[spec.component][prm.name]["type"] for c in comps_all if spec.component in c and prm.name in c[spec.component]}
         if not types:
             raise SpecError(f"{spec.path}: parameter \"{prm.name}\": no system has {spec.component}.{prm.name}")
-        (ty,) = types if len(types) == 1 else (sorted(types)[0],)
+        if len(types) > 1:
+            raise SpecError(f"{spec.path}: parameter \"{prm.name}\" is a {' in one system, a '.join(sorted(types))} in another")
+        (ty,) = types
         if ty not in ("Real", "Integer"):
             raise SpecError(f"{spec.path}: parameter \"{prm.name}\" is a {ty}: the tuner tunes Real and Integer parameters")
         if ty == "Integer" and (prm.lo != int(prm.lo) or prm.hi != int(prm.hi)):
@@ -518,23 +552,55 @@ def prepare(spec: TuneSpec, dist: str | Path | None = None) -> Prepared:
         params.append(Param(prm.name, prm.lo, prm.hi, prm.scale, grid, prm.controllers, ty))
     if "cmaes" in spec.methods and not any(x.type == "Real" for x in params):
         raise SpecError(f"{spec.path}: search.method cmaes needs at least one Real parameter")
-    flags: list[str] = []
-    missing: list[str] = []
-    for f in spec.flags:
-        hits = [
-            f"{cn}.{vn}"
-            for c in comps_all
-            for cn, vars_ in c.items()
+    if "coordinate" not in spec.methods:
+        ints = [x.name for x in params if x.type != "Real"]
+        if ints:
+            raise SpecError(
+                f"{spec.path}: parameter \"{ints[0]}\" is an Integer, which only the coordinate search moves: "
+                "add \"coordinate\" to search.method"
+            )
+    # each experiment records the flag patterns its own system has (the master refuses a
+    # record pattern that matches nothing)
+    exp_comps = [_components(x["system"].split("/", 1)[1], bundle["systems"][x["system"]]) for x in bundle["experiments"]]
+
+    def hits(pattern: str, comps: dict[str, dict[str, dict[str, str]]]) -> bool:
+        return any(
+            _sweep._glob(pattern, f"{cn}.{vn}") and info["type"] == "Boolean" and info["causality"] == "output"
+            for cn, vars_ in comps.items()
             for vn, info in vars_.items()
-            if _sweep._glob(f, f"{cn}.{vn}") and info["type"] == "Boolean" and info["causality"] == "output"
-        ]
-        (flags if hits else missing).append(f)
+        )
+
+    per_exp = tuple(tuple(f for f in spec.flags if hits(f, c)) for c in exp_comps)
+    flags = [f for f in spec.flags if any(f in fl for fl in per_exp)]
+    missing = [f for f in spec.flags if f not in flags]
     note = ""
     if missing:
+        if spec.flags_given:
+            # a typo here would switch the wire's protection off without a word
+            raise SpecError(
+                f"{spec.path}: flags: {', '.join(repr(m) for m in missing)} matches no Boolean output of the systems"
+            )
         note = (
             f"no component of the systems has a Boolean output matching {', '.join(missing)}: "
             "that constraint checks nothing here"
         )
+        warnings.warn(f"{spec.path}: {note}", TuneWarning, stacklevel=2)
+    for i, c in enumerate(exp_comps):
+        names = list(spec.plot) + ([spec.plot_reference] if spec.plot_reference else [])
+        if spec.passive_return:
+            names += [f"{spec.passive_return['plant']}.{n}" for n in PASSIVE_NAMES]
+        for n in names:
+            comp, _, var = n.partition(".")
+            if comp not in c or var not in c[comp]:
+                import difflib
+
+                have = [f"{cn}.{vn}" for cn, vs in c.items() for vn in vs]
+                close = difflib.get_close_matches(n, have, 3)
+                what = "passive_return.plant" if spec.passive_return and n.startswith(spec.passive_return["plant"] + ".") and n not in spec.plot else "plot"
+                raise SpecError(
+                    f"{spec.path}: {what}: the system of {ids[i]} has no {n}"
+                    + (f" (did you mean {', '.join(repr(x) for x in close)}?)" if close else "")
+                )
     units: dict[str, str] = {}
     for c in comps_all:
         for cn, vars_ in c.items():
@@ -545,13 +611,12 @@ def prepare(spec: TuneSpec, dist: str | Path | None = None) -> Prepared:
     # "spec" hashes the placeholder varies too, so hash the files' bytes afresh)
     files = {f"experiment {i} {x['name']}": hashlib.sha256(x["text"]).hexdigest() for i, x in enumerate(bundle["experiments"])}
     files.update({f"system {k}": hashlib.sha256(v).hexdigest() for k, v in bundle["systems"].items()})
-    key_parts["spec"] = hashlib.sha256(
-        json.dumps({"format": FORMAT, "files": files, **spec.run_key()}, sort_keys=True, default=str).encode()
-    ).hexdigest()
+    key_parts["spec"] = hashlib.sha256(json.dumps({"format": FORMAT, "files": files}, sort_keys=True).encode()).hexdigest()
+    key_parts["run"] = hashlib.sha256(json.dumps(spec.run_key(), sort_keys=True, default=repr).encode()).hexdigest()
     key = _sweep._key_of(key_parts)
     var_types = {vn: info["type"] for c in comps_all if spec.component in c for vn, info in c[spec.component].items()}
     return Prepared(spec, p, bundle, p.controllers, ids, columns, tuple(params), tuple(flags), note, units, key, key_parts,
-                    terms, cons, var_types)
+                    terms, cons, var_types, per_exp)
 
 
 # ---------------------------------------------------------------------------------------
@@ -579,7 +644,8 @@ def evaluate_task(pp: dict[str, Any], bundle: dict[str, Any], items: list[tuple[
         for i, e in enumerate(exps):
             eid = pp["exp_ids"][i]
             try:
-                rows, rec = e.run(controller, start_values=sv, record=list(pp["flags"]), with_results=True)
+                mine = pp["flags"][i]
+                rows, rec = e.run(controller, start_values=sv, record=list(mine), with_results=True)
             except _native.SimulationError as err:
                 msg = str(err)
                 for prefix in (f"{e.path} ({controller}): ", f"{e.path}: "):
@@ -591,7 +657,7 @@ def evaluate_task(pp: dict[str, Any], bundle: dict[str, Any], items: list[tuple[
                 v = r["value"]
                 metrics[f"{eid}: {r['name']}"] = None if v is None else float(v)
             for name, arr in rec.items():
-                if name != "time" and any(_sweep._glob(f, name) for f in pp["flags"]):
+                if name != "time" and any(_sweep._glob(f, name) for f in mine):
                     hit = np.flatnonzero(np.asarray(arr) != 0)
                     if hit.size:
                         flagged[f"{eid}: {name}"] = float(rec["time"][hit[0]])
@@ -645,6 +711,26 @@ def judge(prep: Prepared, row: dict[str, Any]) -> tuple[float | None, str, list[
 # The journal
 
 
+def _what_changed(d: dict[str, Any], parts: dict[str, str]) -> str:
+    """Why the candidates of manifest `d` are not those this run would compute."""
+    if d.get("format") != FORMAT:
+        return f"another journal format ({d.get('format')}; this smafmu.tune writes {FORMAT})"
+    was = d.get("key_parts") or {}
+    why = []
+    if was.get("spec") != parts["spec"]:
+        why.append("other experiment or system files")
+    if was.get("run") != parts["run"]:
+        why.append("another component, start (start, start_from, --start-from) or flags")
+    if was.get("native") != parts["native"]:
+        why.append(
+            f"another build of the native library (smafmu {was.get('native_version')} sha256 "
+            f"{str(was.get('native'))[:12]} then, {parts['native_version']} sha256 {parts['native'][:12]} now)"
+        )
+    if was.get("numpy") != parts["numpy"]:
+        why.append(f"another numpy ({was.get('numpy')} -> {parts['numpy']})")
+    return " and ".join(why) or "another key"
+
+
 class Journal:
     """`candidates.jsonl` (one line per candidate evaluated, appended, flushed and synced as
     it arrives) and `manifest.json` (the key and its parts, one entry per session)."""
@@ -659,7 +745,7 @@ class Journal:
         if self.path.exists():
             d = json.loads(self.path.read_text())
             if d.get("key") != prep.key or d.get("format") != FORMAT:
-                why = _sweep._what_changed({**d, "format": _sweep.FORMAT if d.get("format") == FORMAT else d.get("format")}, prep.key_parts)
+                why = _what_changed(d, prep.key_parts)
                 raise TuneError(
                     f"{out} holds the candidates of {why} (manifest key {str(d.get('key'))[:12]}, this run "
                     f"{prep.key[:12]}): pass --fresh to discard them, or choose another --out"
@@ -746,7 +832,7 @@ class Evaluator:
             "plan": prep.plan,
             "start": {f"{prep.spec.component}.{k}": v for k, v in prep.spec.start.items()},
             "component": prep.spec.component,
-            "flags": prep.flags,
+            "flags": prep.flags_per_exp,
             "exp_ids": prep.exp_ids,
         }
         self._scattered: tuple[Any, Any] | None = None
@@ -847,25 +933,43 @@ class Search:
         self.count: dict[str, int] = {}
         #: candidate id -> (cost, status, why)
         self.judged: dict[str, tuple[float | None, str, list[str]]] = {}
+        self._seen: set[tuple[str, str]] = set()
+        self._ineligible: set[str] = set()
 
-    def run_batch(self, controller: str, phase: str, batch: list[dict[str, Any]]) -> list[tuple[float | None, str]]:
+    def run_batch(
+        self, controller: str, phase: str, batch: list[dict[str, Any]], eligible: bool = True
+    ) -> list[tuple[float | None, str]]:
+        """Evaluate a batch; `eligible` = False: measured (the path shows it) but never the
+        run's result (a later run's start, whose shared values are not the first run's)."""
         rows = self.evaluate([(controller, v) for v in batch])
         out = []
         for v, r in zip(batch, rows):
-            new = r["id"] not in self.judged
+            new = (controller, r["id"]) not in self._seen
+            self._seen.add((controller, r["id"]))
             j = self.judged[r["id"]] = judge(self.prep, r)
             cost, status, _ = j
             out.append((cost if status == "ok" else None, status))
-            if not new:
+            if not new and not (eligible and r["id"] in self._ineligible):
+                continue
+            if not eligible:
+                self._ineligible.add(r["id"])
+            elif not new:
+                # seen before as another run's start: now it may be the result; no new path point
+                self._ineligible.discard(r["id"])
+                b = self.best.get(controller)
+                if status == "ok" and cost is not None and (b is None or b[0] is None or cost < b[0]):
+                    self.best[controller] = (cost, dict(v), r["id"])
                 continue
             self.count[controller] = self.count.get(controller, 0) + 1
             b = self.best.get(controller)
-            if status == "ok" and cost is not None and (b is None or b[0] is None or cost < b[0]):
+            if not eligible:
+                pass
+            elif status == "ok" and cost is not None and (b is None or b[0] is None or cost < b[0]):
                 self.best[controller] = (cost, dict(v), r["id"])
             elif b is None:
                 self.best[controller] = (None, dict(v), r["id"])
-            bb = self.best[controller]
-            self.path.append(Step(controller, phase, self.count[controller], bb[0], r["id"]))
+            bb = self.best.get(controller)
+            self.path.append(Step(controller, phase, self.count[controller], bb[0] if bb else None, r["id"]))
         return out
 
     def coordinate(self, controller: str, x: dict[str, Any], params: Sequence[Param], rounds: int) -> dict[str, Any]:
@@ -956,12 +1060,14 @@ class Result:
     wall_s: float
     compute_s: float
     mode: str
+    #: runs the before/after plots could not draw, with why
+    not_drawn: list[str] = field(default_factory=list)
 
     @property
     def start_label(self) -> str:
-        """What the search started from: the system's own values ("defaults"), or those
-        with the spec's `start` / `start_from` ("start")."""
-        return "start" if self.prep.spec.start else "defaults"
+        """What the report calls the values the search started from (REPORT.md's first
+        paragraph says what they are)."""
+        return "start"
 
     def feasible(self, controller: str) -> bool:
         """Whether the search found a candidate that meets every constraint."""
@@ -1028,12 +1134,13 @@ def run(
                 params = (shared if n == 0 else []) + mine
                 x = _start_point(prep, c, shared + mine)
                 starts[c] = dict(x)
-                # the start, measured first: the report's "before"
-                search.run_batch(c, "start", [dict(x)])
+                # the start, measured first: the report's "before"; a later run's own start
+                # has its own shared values, so it cannot be that run's result
+                search.run_batch(c, "start", [dict(x)], eligible=(n == 0))
                 if n > 0:
                     x.update({p.name: tuned[prep.controllers[0]][p.name] for p in shared})
                 if not params:
-                    search.run_batch(c, "start", [dict(x)])
+                    search.run_batch(c, "shared values held", [dict(x)])
                     best = search.best.get(c)
                     tuned[c] = dict(best[1]) if best and best[0] is not None else dict(starts[c])
                     continue
@@ -1093,6 +1200,15 @@ def _g(v: Any) -> str:
     return str(v)
 
 
+def _xs_double(x: float) -> str:
+    """An xs:double: repr's 17 digits, and INF, -INF, NaN as XML Schema spells them."""
+    if math.isnan(x):
+        return "NaN"
+    if math.isinf(x):
+        return "INF" if x > 0 else "-INF"
+    return repr(x)
+
+
 def write_ssv(path: Path, name: str, values: dict[str, Any], types: dict[str, str]) -> None:
     """An SSP 1.0 parameter set (.ssv) for the tuned component: its variables' names,
     Reals written with repr (17 significant digits: read back, the same double)."""
@@ -1111,7 +1227,7 @@ def write_ssv(path: Path, name: str, values: dict[str, Any], types: dict[str, st
         elif t == "Boolean":
             body = f'<ssv:Boolean value="{str(bool(v)).lower()}"/>'
         else:
-            body = f'<ssv:Real value="{float(v)!r}"/>'
+            body = f'<ssv:Real value="{_xs_double(float(v))}"/>'
         lines.append(f"    <ssv:Parameter name={quoteattr(k)}>{body}</ssv:Parameter>")
     lines += ["  </ssv:Parameters>", "</ssv:ParameterSet>", ""]
     _sweep._write_atomic(path, "\n".join(lines).encode())
@@ -1122,7 +1238,12 @@ def _write_outputs(res: Result) -> None:
     import io
 
     prep, out = res.prep, res.out
-    rows = read_candidates(out)
+    # in the search's order (the journal's is the order of arrival from the workers), then
+    # what the journal holds from other searches on the same files, by run and id
+    journal = {r["id"]: r for r in read_candidates(out)}
+    order = list(dict.fromkeys(s.candidate for s in res.path))
+    rows = [journal[i] for i in order if i in journal]
+    rows += sorted((r for i, r in journal.items() if i not in set(order)), key=lambda r: (r["controller"], r["id"]))
     seen: set[str] = set()
     cols = sorted({t.column for t in prep.terms} | {c.column for c in prep.constraints}, key=prep.columns.index)
     names = [p.name for p in prep.params]
@@ -1197,7 +1318,7 @@ def passive_return(res: Result) -> list[dict[str, Any]]:
     pr = prep.spec.passive_return
     assert pr is not None
     pl = pr["plant"]
-    names = ["c", "r", "r_l", "F_l0", "k_s", "L_m", "g", "load_mass"]
+    names = list(PASSIVE_NAMES)
     e = _sweep._experiments(prep.bundle)[0]
     try:
         _, rec = e.run(prep.controllers[0], record=[f"{pl}.{n}" for n in names], with_results=True)
@@ -1272,7 +1393,9 @@ def _plots(res: Result) -> list[str]:
                 sv = {**sv0, **{f"{prep.spec.component}.{k}": v for k, v in vals.items()}}
                 try:
                     _, rec = e.run(c, start_values=sv, record=extra, with_results=True)
-                except _native.SimulationError:
+                except _native.SimulationError as err:
+                    # a start an FMU refuses has no response to draw: the report says so
+                    res.not_drawn.append(f"{prep.exp_ids[i]}, {c} {label}: {err}")
                     continue
                 for k, s in enumerate(sig):
                     unit, conv = _display(prep.units.get(s, ""))
@@ -1317,8 +1440,8 @@ def _write_report(res: Result) -> None:
     L += [f"| {t.column} | {t.weight:g} | {t.ref:g} | {_g(t.missing)} |" for t in prep.terms]
     L += ["", "| constraint | min | max |", "|---|---|---|"]
     L += [f"| {c.column} | {_g(c.min)} | {_g(c.max)} |" for c in prep.constraints]
-    L += [f"| every sample of {f} | false | false |" for f in prep.flags]
-    L += ["| no run refused (fmi2Error / fmi2Discard) | | |", ""]
+    L += [f"| {f} (a Boolean output) | – | never true |" for f in prep.flags]
+    L += ["| every run ran (no refusal by an FMU or the master) | – | – |", ""]
     if prep.flag_note:
         L += [f"Note: {prep.flag_note}.", ""]
     meth = " then ".join(
@@ -1366,7 +1489,7 @@ def _write_report(res: Result) -> None:
     uniq = {r["id"]: r for r in rows}
     st = [res.judged[i][1] if i in res.judged else judge(prep, r)[1] for i, r in uniq.items()]
     L += ["## Candidates", "", f"{len(uniq)} evaluated in all: {st.count('ok')} feasible, {st.count('violated')} breaking a "
-          f"constraint, {st.count('failed')} refused by an FMU (every one is in `candidates.csv` with why).", ""]
+          f"constraint, {st.count('failed')} refused (by an FMU or the master; every one is in `candidates.csv` with why).", ""]
     failed = [(i, r) for i, r in uniq.items() if (res.judged.get(i) or judge(prep, r))[1] == "failed"][:5]
     if failed:
         L += ["Refused candidates (the first 5):", ""]
@@ -1380,6 +1503,8 @@ def _write_report(res: Result) -> None:
           "* `candidates.jsonl`, `manifest.json`: the journal a resumed tuning reads (run the same command again).", ""]
     L += [f"![{f}]({f})" for f in files]
     L.append("")
+    if res.not_drawn:
+        L += ["Not drawn (the run was refused):", ""] + [f"* {x}" for x in res.not_drawn] + [""]
     sessions = json.loads((res.out / "manifest.json").read_text())["sessions"]
     L += ["## Sessions", "", "| session | mode | computed | reused | wall | candidates/s |", "|---|---|---|---|---|---|"]
     for s in sessions:

@@ -74,6 +74,20 @@ ref = 0.1
     return p
 
 
+def identification_csv(tmp_path, angle=lambda deg: deg):
+    """Exp. a's identification run recorded through the plant FMU, as a user records one
+    (u = 0.2 - 0.2 cos(2 pi t / 40) A for 80 s at 5 ms): time, current, angle(deg)."""
+    import numpy as np
+
+    r = smafmu.simulate(DIST / "SmaFingerPlant.fmu", 80.0, step=0.005,
+                        stimuli={"SmaFingerPlant.current": {"sinusoid": {"amplitude": -0.2, "offset": 0.2, "period": 40.0}}},
+                        record=["SmaFingerPlant.theta", "SmaFingerPlant.current"])
+    rec = tmp_path / "rec.csv"
+    np.savetxt(rec, np.c_[r["time"], r["SmaFingerPlant.current"], angle(np.degrees(r["SmaFingerPlant.theta"]))],
+               delimiter=",", header="time_s,current_A,angle_deg", comments="")
+    return rec
+
+
 def read_ssv(path):
     ns = {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
     out = {}
@@ -296,16 +310,9 @@ def test_the_tuner_finds_the_papers_choices_again_or_a_lower_cost(tmp_path):
 def test_the_first_guess_of_the_projects_own_identification_run_is_the_defaults_and_runs(tmp_path):
     if not SMAFMU.exists():
         pytest.skip("target/release/smafmu is built by tests/run.sh")
-    # Exp. a's identification run recorded through the plant FMU, as a user records one:
-    # u = 0.2 - 0.2 cos(2 pi t / 40) A for 80 s at 5 ms
-    r = smafmu.simulate(DIST / "SmaFingerPlant.fmu", 80.0, step=0.005,
-                        stimuli={"SmaFingerPlant.current": {"sinusoid": {"amplitude": -0.2, "offset": 0.2, "period": 40.0}}},
-                        record=["SmaFingerPlant.theta", "SmaFingerPlant.current"])
     import numpy as np
 
-    rec = tmp_path / "rec.csv"
-    np.savetxt(rec, np.c_[r["time"], r["SmaFingerPlant.current"], np.degrees(r["SmaFingerPlant.theta"])],
-               delimiter=",", header="time_s,current_A,angle_deg", comments="")
+    rec = identification_csv(tmp_path)
     out = tmp_path / "identify"
     p = subprocess.run([str(SMAFMU), "identify", str(rec), "--out", str(out)], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
@@ -330,14 +337,7 @@ def test_a_refused_identification_writes_no_first_guess(tmp_path):
     if not SMAFMU.exists():
         pytest.skip("target/release/smafmu is built by tests/run.sh")
     # the finger driven backwards: more current, less angle (an inverted angle column)
-    import numpy as np
-
-    r = smafmu.simulate(DIST / "SmaFingerPlant.fmu", 80.0, step=0.005,
-                        stimuli={"SmaFingerPlant.current": {"sinusoid": {"amplitude": -0.2, "offset": 0.2, "period": 40.0}}},
-                        record=["SmaFingerPlant.theta", "SmaFingerPlant.current"])
-    rec = tmp_path / "rec.csv"
-    np.savetxt(rec, np.c_[r["time"], r["SmaFingerPlant.current"], 60.0 - np.degrees(r["SmaFingerPlant.theta"])],
-               delimiter=",", header="time_s,current_A,angle_deg", comments="")
+    rec = identification_csv(tmp_path, angle=lambda deg: 60.0 - deg)
     out = tmp_path / "identify"
     out.mkdir()
     (out / "first_guess.ssv").write_text("stale")

@@ -1179,12 +1179,7 @@ def run(
 # What a tuning writes
 
 
-def _fmt(v: Any) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, float):
-        return "" if math.isnan(v) else repr(v)
-    return str(v)
+_fmt = _sweep._fmt  # a CSV cell, as the sweep writes them
 
 
 def _g(v: Any) -> str:

@@ -187,3 +187,46 @@ def test_guard_parameters_are_refused_with_their_rule():
     assert status == ERROR and "Rc = -126: must be > 0" in msg, msg
     status, msg = exit_init(m_wire=0.0)
     assert status == ERROR and "m_wire = 0: must be > 0" in msg, msg
+
+
+def test_the_report_says_when_the_guard_acted(tmp_path):
+    """`smafmu run`'s REPORT.md lists each run whose controller's guard limited the current
+    (it is no fmi2Warning, and its events are logged only when asked), and says nothing of
+    the guard when it stayed off."""
+    import subprocess
+
+    from fmu import DIST, ROOT
+
+    smafmu = ROOT / "target" / "release" / "smafmu"
+    if not smafmu.exists():
+        pytest.skip("target/release/smafmu is built by tests/run.sh")
+    for name, start in (("on", '"controller.T_guard" = "100 degC"'), ("off", '"plant.h" = 150.0')):
+        exp = tmp_path / f"guard_{name}.toml"
+        exp.write_text(f"""
+id = "guard_{name}"
+title = "a 40 deg set point"
+system = "SmaFingerLoop.ssp"
+duration = "10 s"
+controllers = ["ANFTSMC"]
+start = {{ {start} }}
+
+[[stimulus]]
+target = "controller.theta_ref"
+unit = "deg"
+constant = 40
+
+[[metric]]
+name = "hottest wire"
+kind = "max"
+signal = "plant.T_wire"
+""")
+        out = tmp_path / name
+        r = subprocess.run([str(smafmu), "run", str(exp), "--dist", str(DIST), "--out", str(out), "--no-plots"],
+                           capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        report = (out / "REPORT.md").read_text()
+        if name == "on":
+            assert "The controllers' thermal guard acted" in report
+            assert "ANFTSMC: controller: the thermal guard limited the current (guard_active) from t = " in report
+        else:
+            assert "thermal guard" not in report

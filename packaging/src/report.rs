@@ -199,6 +199,20 @@ pub fn write(
             }
         }
         s.push_str(&o.extra);
+        let guarded: Vec<String> = o
+            .runs
+            .iter()
+            .flat_map(|r| guard_notes(&r.label, &r.results))
+            .collect();
+        if !guarded.is_empty() {
+            let _ = writeln!(
+                s,
+                "\nThe controllers' thermal guard acted (model reference §2.12):\n"
+            );
+            for g in &guarded {
+                let _ = writeln!(s, "- {}", cell(g));
+            }
+        }
         let warnings: Vec<String> = o
             .runs
             .iter()
@@ -247,6 +261,37 @@ pub fn write(
     }
     let path = out.join("REPORT.md");
     std::fs::write(&path, s).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// What a run's `guard_active` outputs say: the controller's thermal guard limits the
+/// current without an fmi2Warning (it is doing its job, and logs an event only when asked),
+/// but a reader must know that the current was then not the law's.
+fn guard_notes(label: &str, r: &cosim::Results) -> Vec<String> {
+    let t = r.time();
+    let mut out = Vec::new();
+    for (name, col) in r.names.iter().zip(&r.cols) {
+        let Some(comp) = name.strip_suffix(".guard_active") else {
+            continue;
+        };
+        let (mut intervals, mut first, mut on) = (0usize, None, false);
+        for (k, &v) in col.iter().enumerate() {
+            if v != 0.0 && !on {
+                intervals += 1;
+                first.get_or_insert(t[k]);
+            }
+            on = v != 0.0;
+        }
+        if let Some(t0) = first {
+            let share = col.iter().filter(|&&v| v != 0.0).count() as f64 / col.len() as f64;
+            out.push(format!(
+                "{label}: {comp}: the thermal guard limited the current (guard_active) from \
+                 t = {t0} s, in {intervals} interval{}, {:.1} % of the samples",
+                if intervals == 1 { "" } else { "s" },
+                100.0 * share
+            ));
+        }
+    }
+    out
 }
 
 /// results/REPORT.md: an index of the sets, each with its own report.

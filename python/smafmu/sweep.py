@@ -151,30 +151,38 @@ def _bundle(spec: Spec, dist: Path) -> dict[str, Any]:
     return {"key": _key_of(parts), "key_parts": parts, "experiments": exps, "systems": systems}
 
 
-def _model_variables(fmu: bytes) -> dict[str, str]:
-    """An FMU's variables (name -> causality), from its modelDescription.xml."""
+def _model_info(fmu: bytes) -> dict[str, dict[str, str]]:
+    """An FMU's variables from its modelDescription.xml: name -> {type, causality, unit}."""
     import io
     import xml.etree.ElementTree as ET
     import zipfile
 
     with zipfile.ZipFile(io.BytesIO(fmu)) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
-    # FMI 2: causality defaults to "local"
-    return {v.attrib["name"]: v.attrib.get("causality", "local") for v in root.iter("ScalarVariable")}
+    out = {}
+    for v in root.iter("ScalarVariable"):
+        t = next(iter(v), None)
+        out[v.attrib["name"]] = {
+            "type": t.tag if t is not None else "Real",
+            # FMI 2: causality defaults to "local"
+            "causality": v.attrib.get("causality", "local"),
+            "unit": (t.attrib.get("unit", "") if t is not None else ""),
+        }
+    return out
 
 
-def _variables(name: str, data: bytes) -> dict[str, dict[str, str]]:
-    """component -> its variables (name -> causality) of a system file's bytes: an .ssp's
-    components (SystemStructure.ssd and the FMUs it names), or a single .fmu's one
+def _components(name: str, data: bytes) -> dict[str, dict[str, dict[str, str]]]:
+    """component -> its variables' info (as _model_info) of a system file's bytes: an
+    .ssp's components (SystemStructure.ssd and the FMUs it names), or a single .fmu's one
     component, named after the file as the master names it."""
     import io
     import xml.etree.ElementTree as ET
     import zipfile
 
     if name.lower().endswith(".fmu"):
-        return {Path(name).stem: _model_variables(data)}
-    out: dict[str, dict[str, str]] = {}
-    models: dict[str, dict[str, str]] = {}
+        return {Path(name).stem: _model_info(data)}
+    out: dict[str, dict[str, dict[str, str]]] = {}
+    models: dict[str, dict[str, dict[str, str]]] = {}
     with zipfile.ZipFile(io.BytesIO(data)) as z:
         root = ET.fromstring(z.read("SystemStructure.ssd"))
         for el in root.iter():
@@ -182,9 +190,14 @@ def _variables(name: str, data: bytes) -> dict[str, dict[str, str]]:
                 continue
             src = el.attrib.get("source", "")
             if src not in models:
-                models[src] = _model_variables(z.read(src))
+                models[src] = _model_info(z.read(src))
             out[el.attrib["name"]] = models[src]
     return out
+
+
+def _variables(name: str, data: bytes) -> dict[str, dict[str, str]]:
+    """component -> its variables (name -> causality) of a system file's bytes."""
+    return {c: {v: i["causality"] for v, i in vs.items()} for c, vs in _components(name, data).items()}
 
 
 def _glob(pattern: str, text: str) -> bool:

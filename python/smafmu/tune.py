@@ -409,44 +409,7 @@ def load(path: str | Path) -> TuneSpec:
 # Resolving the spec against its files
 
 
-def _model_info(fmu: bytes) -> dict[str, dict[str, str]]:
-    """An FMU's variables: name -> {type, causality, unit}."""
-    import io
-    import xml.etree.ElementTree as ET
-    import zipfile
-
-    with zipfile.ZipFile(io.BytesIO(fmu)) as z:
-        root = ET.fromstring(z.read("modelDescription.xml"))
-    out = {}
-    for v in root.iter("ScalarVariable"):
-        t = next(iter(v), None)
-        out[v.attrib["name"]] = {
-            "type": t.tag if t is not None else "Real",
-            "causality": v.attrib.get("causality", "local"),
-            "unit": (t.attrib.get("unit", "") if t is not None else ""),
-        }
-    return out
-
-
-def _components(name: str, data: bytes) -> dict[str, dict[str, dict[str, str]]]:
-    """component -> its variables' info, of a system file's bytes (as sweep._variables)."""
-    import io
-    import xml.etree.ElementTree as ET
-    import zipfile
-
-    if name.lower().endswith(".fmu"):
-        return {Path(name).stem: _model_info(data)}
-    out = {}
-    with zipfile.ZipFile(io.BytesIO(data)) as z:
-        root = ET.fromstring(z.read("SystemStructure.ssd"))
-        cache: dict[str, Any] = {}
-        for el in root.iter():
-            if el.tag.endswith("}Component") and "name" in el.attrib:
-                src = el.attrib.get("source", "")
-                if src not in cache:
-                    cache[src] = _model_info(z.read(src))
-                out[el.attrib["name"]] = cache[src]
-    return out
+_components = _sweep._components  # component -> variable -> {type, causality, unit}
 
 
 @dataclass
